@@ -1,0 +1,1 @@
+"""controllers package (built in later issues; see README)."""

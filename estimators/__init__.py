@@ -1,0 +1,1 @@
+"""estimators package (built in later issues; see README)."""

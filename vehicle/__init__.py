@@ -1,0 +1,1 @@
+"""vehicle package (built in later issues; see README)."""
