@@ -161,109 +161,131 @@ def _linear_transport(
     field0: np.ndarray,
     keep: np.ndarray,
     relax_len: np.ndarray,
-    relax_node: np.ndarray,
     F0: np.ndarray,
     Feq_const: np.ndarray,
     alpha: np.ndarray,
     beta: np.ndarray,
     w_force: np.ndarray,
     w_end: np.ndarray,
-    moment_of,
+    w_moment: np.ndarray,
 ):
     """March the linear transport with implicit carcass coupling.
 
-    The force law is ``F_eq(z) = alpha_n * (z . w_force) + beta_n * (z . w_end)
-    + Feq_const_n`` per direction (row), where ``w_end`` collects the boundary and
-    derivative terms of Eq. (53).  ``relax_len`` (n_steps, 2) is the length ``l`` of
-    the fast force mode over each step (0 for Case I / brush / rigid carcass).
+    Per direction (column), the force law is ``F_eq(z) = alpha_n (z . w_force)
+    + beta_n (z . w_end) + Feq_const_n`` where ``w_end`` collects the boundary and
+    derivative terms of Eq. (53).  ``relax_len`` (n_s - 1, 2) is the length ``l`` of the
+    fast force mode over each step (0: Case I, brush or rigid carcass), ``E``/``P``
+    (n_s - 1, 2) the exact decay ``exp(-Lambda)`` and ``(1 - exp(-Lambda))/Lambda`` of
+    the dissipative term.  ``w_moment`` (n_nodes, 2) gives two dot products of z_y per
+    stored step, returned as ``zm`` for the caller's moment formula.
 
-    Returns arrays F (n_s, 2), delta (n_s, 2), Mz (n_s,), fields at kept steps and the
-    instantaneous transient slip sigma' (n_s, 2).
+    Returns F (n_s, 2), F_eq (n_s, 2), delta (n_s, 2), zm (n_s, 2) and the list of
+    stored fields ``(step, z)``.
     """
     n_s = s.size
     n_nodes = xi.size
-    spin_inc = _spin_increments(phi, xi, xi[-1] / 2.0, h)  # (n_s - 1, N)
     I_sig = 0.5 * h * (sig[:-1] + sig[1:])  # (n_s - 1, 2)
+    has_spin = bool(np.any(phi != 0.0))
+    if has_spin:
+        spin_inc = _spin_increments(phi, xi, xi[-1] / 2.0, h) * P[:, 1:2]
 
     z = field0.copy()
     F = np.empty((n_s, 2))
+    Feq = np.empty((n_s, 2))
     delta = np.empty((n_s, 2))
-    Mz = np.empty(n_s)
-    sig_p = np.empty((n_s, 2))
+    zm = np.empty((n_s, 2))
     fields = []
 
-    def feq(zz, n):
-        return alpha[n] * (zz @ w_force) + beta[n] * (zz @ w_end) + Feq_const[n]
-
+    W = np.stack([w_force[1:], w_end[1:]], axis=1)  # (N, 2)
     F[0] = F0
     delta[0] = comp * F0
-    Feq_prev = feq(z, 0)
-    sig_p[0] = _transient_slip(sig[0], Feq_prev, F0, relax_node[0], comp)
-    Mz[0] = moment_of(z, 0, sig_p[0])
+    Feq[0] = alpha[0] * (z @ w_force) + beta[0] * (z @ w_end) + Feq_const[0]
+    zm[0] = z[1] @ w_moment
     if keep[0]:
-        fields.append((0, z.copy(), sig_p[0].copy()))
+        fields.append((0, z.copy()))
 
-    # Sums of the weights over the nodes 1..N (the bristles that receive S).
-    wf1 = w_force[1:].sum()
-    we1 = w_end[1:].sum()
-    A = np.empty((2, n_nodes - 1))
-    z_new = np.empty_like(z)
-    z_new[:, 0] = 0.0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         r_all = np.where(relax_len > 0.0, h / relax_len, np.inf)
     er_all = np.exp(-r_all)
     p1_all = _phi1(r_all)
+    c_new_all = 1.0 - p1_all  # weight of F_eq^{n+1}
+    c_old_all = p1_all - er_all  # weight of F_eq^n
+    wf1 = w_force[1:].sum()
+    we1 = w_end[1:].sum()
+    GP_all = P * (alpha[1:] * wf1 + beta[1:] * we1)  # dF_eq/dS
+    denom_all = 1.0 + comp * c_new_all * GP_all
+    if np.any(denom_all <= 0.0):
+        n_bad = int(np.argmax(np.any(denom_all <= 0.0, axis=1)))
+        raise FloatingPointError(
+            f"carcass coupling is singular at s = {s[n_bad + 1]:.6g} m; the LuGre parameters "
+            "give a negative effective stiffness (c1 v_mu / g(v_mu) > 1?)"
+        )
+    # Plain Python floats for the per-step scalar algebra (two directions).
+    Sx_, Sy_ = (float(c) for c in comp)
+    E_col = E[:, :, None]
+    A = np.empty((2, n_nodes - 1))
+    z_new = np.empty_like(z)
+    z_new[:, 0] = 0.0
+    PS = np.empty((2, 1))
+    lists = [x.tolist() for x in (er_all, c_new_all, c_old_all, GP_all, denom_all, alpha[1:],
+                                  beta[1:], Feq_const[1:], I_sig, P)]
+    er_l, cn_l, co_l, gp_l, de_l, al_l, be_l, fc_l, is_l, p_l = lists
+    Fx, Fy = float(F0[0]), float(F0[1])
+    Ex_, Ey_ = float(Feq[0, 0]), float(Feq[0, 1])
+    dx, dy = float(delta[0, 0]), float(delta[0, 1])
     for n in range(n_s - 1):
-        Ex, Ey = E[n]
-        Px, Py = P[n]
-        # Bristle states after transport and source terms, before the common S.
-        np.multiply(z[0, :-1], Ex, out=A[0])
-        np.multiply(z[1, :-1], Ey, out=A[1])
-        A[1] += Py * spin_inc[n]
-        GA = alpha[n + 1] * (A @ w_force[1:]) + beta[n + 1] * (A @ w_end[1:])
-        GP = P[n] * (alpha[n + 1] * wf1 + beta[n + 1] * we1)
-        er = er_all[n]
-        p1 = p1_all[n]
-        c_new = 1.0 - p1  # weight of F_eq^{n+1}
-        c_old = p1 - er  # weight of F_eq^n
-        known = er * F[n] + c_new * (GA + Feq_const[n + 1]) + c_old * Feq_prev
-        denom = 1.0 + comp * c_new * GP
-        if np.any(denom <= 0.0):
-            raise FloatingPointError(
-                f"carcass coupling is singular at s = {s[n + 1]:.6g} m (denominator {denom}); "
-                "the LuGre parameters give a negative effective stiffness "
-                "(c1 v_mu / g(v_mu) > 1?)"
-            )
-        S = (delta[n] + I_sig[n] - comp * known) / denom
-        z_new[0, 1:] = A[0] + Px * S[0]
-        z_new[1, 1:] = A[1] + Py * S[1]
+        np.multiply(z[:, :-1], E_col[n], out=A)
+        if has_spin:
+            np.add(A[1], spin_inc[n], out=A[1])
+        M = A @ W
+        al, be, fc = al_l[n], be_l[n], fc_l[n]
+        GAx = al[0] * M[0, 0] + be[0] * M[0, 1] + fc[0]
+        GAy = al[1] * M[1, 0] + be[1] * M[1, 1] + fc[1]
+        er, cn, co, gp, de = er_l[n], cn_l[n], co_l[n], gp_l[n], de_l[n]
+        Ix, Iy = is_l[n]
+        # Implicit carcass relation C' delta^{n+1} = F^{n+1} (Eq. 10), linear in S.
+        Sxs = (dx + Ix - Sx_ * (er[0] * Fx + cn[0] * GAx + co[0] * Ex_)) / de[0]
+        Sys = (dy + Iy - Sy_ * (er[1] * Fy + cn[1] * GAy + co[1] * Ey_)) / de[1]
+        px, py = p_l[n]
+        PS[0, 0] = px * Sxs
+        PS[1, 0] = py * Sys
+        np.add(A, PS, out=z_new[:, 1:])
         z, z_new = z_new, z
-        Feq_new = GA + GP * S + Feq_const[n + 1]
-        F[n + 1] = er * F[n] + c_new * Feq_new + c_old * Feq_prev
-        delta[n + 1] = delta[n] + I_sig[n] - S
-        sig_p[n + 1] = _transient_slip(sig[n + 1], Feq_new, F[n + 1], relax_node[n + 1], comp)
-        Mz[n + 1] = moment_of(z, n + 1, sig_p[n + 1])
-        Feq_prev = Feq_new
+        Ex_n = GAx + gp[0] * Sxs
+        Ey_n = GAy + gp[1] * Sys
+        Fx = er[0] * Fx + cn[0] * Ex_n + co[0] * Ex_
+        Fy = er[1] * Fy + cn[1] * Ey_n + co[1] * Ey_
+        Ex_, Ey_ = Ex_n, Ey_n
+        dx += Ix - Sxs
+        dy += Iy - Sys
+        F[n + 1, 0] = Fx
+        F[n + 1, 1] = Fy
+        Feq[n + 1, 0] = Ex_
+        Feq[n + 1, 1] = Ey_
+        delta[n + 1, 0] = dx
+        delta[n + 1, 1] = dy
+        zm[n + 1] = z[1] @ w_moment
         if keep[n + 1]:
-            fields.append((n + 1, z.copy(), sig_p[n + 1].copy()))
-    return F, delta, Mz, fields, sig_p
+            fields.append((n + 1, z.copy()))
+    return F, Feq, delta, zm, fields
 
 
 def _transient_slip(sig, Feq, F, relax_len, comp):
-    """sigma' = sigma - S' dF/ds with l dF/ds = F_eq - F (instantaneous, Eq. 3)."""
-    out = np.array(sig, dtype=float)
+    """sigma' = sigma - S' dF/ds with l dF/ds = F_eq - F (instantaneous, Eq. 3).
+
+    Only defined through the fast mode (l > 0); elsewhere sigma' is returned as sigma,
+    which is exact for a rigid carcass and unused by Case I forces.
+    """
     fast = relax_len > 0.0
-    if np.any(fast):
-        dF = (Feq - F) / np.where(fast, relax_len, 1.0)
-        out = np.where(fast, sig - comp * dF, out)
-    return out
+    dF = (Feq - F) / np.where(fast, relax_len, 1.0)
+    return np.where(fast, sig - comp * dF, sig)
 
 
-def _pack(s, xi, F, delta, Mz, fields, stress_of, meta, n_s_keep_all):
+def _pack(s, xi, F, delta, Mz, fields, stress_of, meta):
     if fields:
         idx = np.array([f[0] for f in fields])
         field = np.stack([f[1].T for f in fields])
-        stress = np.stack([stress_of(f[0], f[1], f[2]).T for f in fields])
+        stress = np.stack([stress_of(f[0], f[1]).T for f in fields])
     else:
         idx = np.zeros(0, dtype=int)
         field = None
@@ -330,8 +352,8 @@ def simulate_brush(
     meta = dict(model="brush", friction=friction, n_cells=n_cells, h=h,
                 carcass="rigid" if np.all(comp == 0) else "flexible")
 
-    def stress_of(_n, uu, _sp):
-        return k[:, None] * uu
+    def stress_of(_n, uu):
+        return k[:, None] * uu  # Eq. (8)
 
     if friction == "limited":
         return _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c,
@@ -343,18 +365,14 @@ def simulate_brush(
     F0 = k * (u @ c)
     alpha = np.tile(k, (n_s, 1))
     beta = np.zeros((n_s, 2))
-    w_moment = params.ky * c * lever
-
-    def moment_of(uu, _n, _sp):
-        return float(uu[1] @ w_moment)
-
-    F, delta, Mz, fields, _ = _linear_transport(
+    # Mz = k_y int (a - xi) u_y dxi (Eq. 13b with the centre lever arm, docs/conventions.md)
+    w_moment = np.stack([params.ky * c * lever, np.zeros_like(c)], axis=1)
+    F, _, delta, zm, fields = _linear_transport(
         h=h, xi=xi, s=s, sig=sig, phi=phi, E=ones, P=ones, comp=comp, field0=u,
-        keep=keep_mask, relax_len=zeros2, relax_node=zeros2, F0=F0,
-        Feq_const=zeros2,
-        alpha=alpha, beta=beta, w_force=c, w_end=np.zeros_like(c), moment_of=moment_of,
+        keep=keep_mask, relax_len=zeros2[:-1], F0=F0, Feq_const=zeros2,
+        alpha=alpha, beta=beta, w_force=c, w_end=np.zeros_like(c), w_moment=w_moment,
     )
-    return _pack(s, xi, F, delta, Mz, fields, stress_of, meta, n_s)
+    return _pack(s, xi, F, delta, zm[:, 0].copy(), fields, stress_of, meta)
 
 
 # ---------------------------------------------------------------------------
@@ -418,7 +436,7 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
     delta[0] = comp * F[0]
     Mz[0] = float(u[1] @ w_moment)
     if keep_mask[0]:
-        fields.append((0, u.copy(), None))
+        fields.append((0, u.copy()))
     rigid = bool(np.all(comp == 0.0))
     c1 = c[1:]
     b1 = bound[1:]
@@ -477,9 +495,9 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
         delta[n + 1] = comp * Fs
         Mz[n + 1] = float(u[1] @ w_moment)
         if keep_mask[n + 1]:
-            fields.append((n + 1, u.copy(), None))
+            fields.append((n + 1, u.copy()))
     meta = dict(meta, newton_iterations_max=iters_max)
-    return _pack(s, xi, F, delta, Mz, fields, stress_of, meta, n_s)
+    return _pack(s, xi, F, delta, Mz, fields, stress_of, meta)
 
 
 # ---------------------------------------------------------------------------
@@ -512,9 +530,10 @@ def simulate_lugre(
     z0 : None, callable of xi or (n_cells + 1, 2) array
         Initial frictional state (m), z0(0) = 0.
     F0 : None or (2,) array
-        Initial force (N) for Case II.  Default: Eq. (54) with no initial viscous
-        stress, ``F0 = int c0 z0 q_z dxi`` (a tyre starting from zero slip), which is also
-        the only consistent value for Case I.
+        Initial force (N) for Case II with a flexible carcass.  Default: Eq. (54) with
+        no initial viscous stress, ``F0 = int c0 z0 q_z dxi`` (a tyre starting from zero
+        slip), the only consistent value for Case I.  With a rigid carcass the force is
+        algebraic and F0 is the stress integral at s = 0.
     keep : "all", "none"/None or array of s
         Steps at which z (m) and the stress mu q_z (N/m) are stored.
 
@@ -562,7 +581,10 @@ def simulate_lugre(
     Vmid = 0.5 * (Vr[:-1] + Vr[1:])
     relax_len = Vmid[:, None] * ct[None, :] * p.Fz * comp[None, :]  # l = V_r c~ F_z S'
     if F0 is None:
-        F0v = c0 * (z @ w_force)
+        # Flexible carcass: F = C' delta is continuous, so a tyre starting from zero slip
+        # has no viscous stress yet.  Rigid carcass: F is algebraic in z and the inputs.
+        F_eq0 = alpha[0] * (z @ w_force) + beta[0] * (z @ w_end) + Feq_const[0]
+        F0v = np.where(comp == 0.0, F_eq0, c0 * (z @ w_force))
     else:
         F0v = np.asarray(F0, dtype=float).reshape(2)
         if not np.all(np.isfinite(F0v)):
@@ -579,35 +601,31 @@ def simulate_lugre(
     wm_i = c * qn - c * lever * dqn
     wm_i[-1] -= p.a * qn[-1]
 
-    def moment_of(zz, n, sp):
-        zy = zz[1]
-        m = alpha[n, 1] * float(zy @ wm_z)
-        if beta[n, 1] != 0.0:
-            m -= beta[n, 1] * float(zy @ wm_i)  # -V_r c1 int (a - xi) q dz/dxi
-        if ct[1] != 0.0:
-            m += Vr[n] * ct[1] * (sp[1] * m1 + phi[n] * m2)
-        return m
+    F, Feq, delta, zm, fields = _linear_transport(
+        h=h, xi=xi, s=s, sig=sig, phi=phi, E=E, P=P, comp=comp, field0=z, keep=keep_mask,
+        relax_len=relax_len, F0=F0v, Feq_const=Feq_const, alpha=alpha, beta=beta,
+        w_force=w_force, w_end=w_end, w_moment=np.stack([wm_z, wm_i], axis=1),
+    )
+    relax_node = Vr[:, None] * ct[None, :] * p.Fz * comp[None, :]
+    sig_p = _transient_slip(sig, Feq, F, relax_node, comp)
+    # Eq. (20b): Mz = (c0 - V c1 lam) int (a-xi) q z_y - V c1 int (a-xi) q dz_y/dxi
+    #                 + V (c1 + c2) (sigma'_y m1 + phi m2)
+    Mz = alpha[:, 1] * zm[:, 0] - beta[:, 1] * zm[:, 1] + Vr * ct[1] * (sig_p[:, 1] * m1
+                                                                       + phi * m2)
 
-    def stress_of(n, zz, sp):
-        # Eq. (18) with V_r dz/ds from Eq. (14): mu = c0 z + V_r c1 dz/ds + V_r c2 (sigma' + spin).
+    def stress_of(n, zz):
+        # Eq. (18) with dz/ds from Eq. (14): mu = c0 z + V_r c1 dz/ds + V_r c2 (sigma' + spin).
         spin = np.vstack([np.zeros_like(xi), phi[n] * lever])
-        src = sp[:, None] + spin
+        src = sig_p[n][:, None] + spin
         dzdxi = np.gradient(zz, h, axis=1, edge_order=2)
         dzds = src - lam[n][:, None] * zz - dzdxi
         c2 = np.array([p.c2x, p.c2y])[:, None]
         mu = c0[:, None] * zz + Vr[n] * c1[:, None] * dzds + Vr[n] * c2 * src
         return mu * qn[None, :]
 
-    F, delta, Mz, fields, sig_p = _linear_transport(
-        h=h, xi=xi, s=s, sig=sig, phi=phi, E=E, P=P, comp=comp, field0=z, keep=keep_mask,
-        relax_len=np.vstack([relax_len, relax_len[-1:]]),
-        relax_node=Vr[:, None] * ct[None, :] * p.Fz * comp[None, :], F0=F0v,
-        Feq_const=Feq_const, alpha=alpha, beta=beta, w_force=w_force, w_end=w_end,
-        moment_of=moment_of,
-    )
     meta = dict(model="lugre", n_cells=n_cells, h=h,
                 case=(p.case(0), p.case(1)),
                 carcass="rigid" if np.all(comp == 0) else "flexible",
                 min_relaxation_length_m=float(relax_len.min()) if relax_len.size else 0.0,
                 sigma_prime=sig_p)
-    return _pack(s, xi, F, delta, Mz, fields, stress_of, meta, s.size)
+    return _pack(s, xi, F, delta, Mz, fields, stress_of, meta)
