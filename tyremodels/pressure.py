@@ -19,8 +19,13 @@ import numpy as np
 
 from ._validate import require_positive
 
-#: Gauss-Legendre nodes used for user pressure moments.
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(96)
+#: Composite Gauss-Legendre rule on [-1, 1] (32 panels x 12 nodes) for user pressure
+#: moments: robust to kinks (e.g. a triangular distribution) and exact for polynomials.
+_gx, _gw = np.polynomial.legendre.leggauss(12)
+_edges = np.linspace(-1.0, 1.0, 33)
+_GL_X = (0.5 * (_edges[:-1, None] + _edges[1:, None])
+         + 0.5 * np.diff(_edges)[:, None] * _gx[None, :]).ravel()
+_GL_W = (0.5 * np.diff(_edges)[:, None] * _gw[None, :]).ravel()
 
 
 @runtime_checkable
