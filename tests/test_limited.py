@@ -31,10 +31,15 @@ def test_steady_moment_against_independent_quadrature():
     k, mu, Fz = p.ky, p.mu, p.Fz
     for sig in (0.02, 0.05, 0.1):
         xs = 2 * A * (1 - 2 * A**2 * k * sig / (3 * mu * Fz))  # breakaway point
-        q = lambda x: 3 * Fz * x * (2 * A - x) / (4 * A**3)  # noqa: E731
-        mz = (quad(lambda x: (A - x) * k * sig * x, 0, xs)[0]
+        def q(x):
+            return 3 * Fz * x * (2 * A - x) / (4 * A**3)
+
+        def stick(x, sig=sig):
+            return k * sig * x
+
+        mz = (quad(lambda x: (A - x) * stick(x), 0, xs)[0]
               + quad(lambda x: (A - x) * mu * q(x), xs, 2 * A)[0])
-        fy = quad(lambda x: k * sig * x, 0, xs)[0] + quad(lambda x: mu * q(x), xs, 2 * A)[0]
+        fy = quad(stick, 0, xs)[0] + quad(lambda x: mu * q(x), xs, 2 * A)[0]
         c = steady.brush_steady(p, 0.0, sig)
         assert float(c.Mz) == pytest.approx(mz, rel=1e-5)
         assert float(c.Fy) == pytest.approx(fy, rel=1e-6)

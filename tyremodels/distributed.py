@@ -132,15 +132,18 @@ def _phi1(x: np.ndarray) -> np.ndarray:
     return out
 
 
-def _spin_increments(phi: np.ndarray, xi: np.ndarray, a: float, h: float) -> np.ndarray:
-    """Trapezoidal integral of phi(s) (a - xi(s)) along each characteristic of each step.
+def _spin_coefficients(phi: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """Trapezoidal integral of phi(s) (a - xi(s)) along each characteristic of a step.
 
-    Row n, column i: bristle moving from node i to i+1 during step n -> n+1 (Eq. 25).
-    Exact when phi is constant over the step (the integrand is then linear).
+    For the bristle moving from node i to i+1 during step n -> n+1 (Eq. 25) the
+    increment is ``h/2 (phi^n (a - xi_i) + phi^{n+1} (a - xi_{i+1}))
+    = c1_n (a - xi_i) + c0_n`` with the two per-step coefficients returned here, so that
+    nothing of size n_steps x n_cells is ever stored.  Exact for constant phi over the
+    step (the integrand is then linear).
     """
-    lever0 = a - xi[:-1]
-    lever1 = a - xi[1:]
-    return 0.5 * h * (phi[:-1, None] * lever0[None, :] + phi[1:, None] * lever1[None, :])
+    c1 = 0.5 * h * (phi[:-1] + phi[1:])
+    c0 = -0.5 * h * h * phi[1:]
+    return c1, c0
 
 
 # ---------------------------------------------------------------------------
@@ -187,7 +190,11 @@ def _linear_transport(
     I_sig = 0.5 * h * (sig[:-1] + sig[1:])  # (n_s - 1, 2)
     has_spin = bool(np.any(phi != 0.0))
     if has_spin:
-        spin_inc = _spin_increments(phi, xi, xi[-1] / 2.0, h) * P[:, 1:2]
+        sc1, sc0 = _spin_coefficients(phi, h)
+        sc1 = (sc1 * P[:, 1]).tolist()
+        sc0 = (sc0 * P[:, 1]).tolist()
+        lever0 = xi[-1] / 2.0 - xi[:-1]
+        spin = np.empty(n_nodes - 1)
 
     z = field0.copy()
     F = np.empty((n_s, 2))
@@ -236,7 +243,9 @@ def _linear_transport(
     for n in range(n_s - 1):
         np.multiply(z[:, :-1], E_col[n], out=A)
         if has_spin:
-            np.add(A[1], spin_inc[n], out=A[1])
+            np.multiply(lever0, sc1[n], out=spin)
+            spin += sc0[n]
+            A[1] += spin
         M = A @ W
         al, be, fc = al_l[n], be_l[n], fc_l[n]
         GAx = al[0] * M[0, 0] + be[0] * M[0, 1] + fc[0]
@@ -425,7 +434,8 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
     bound = params.mu * params.qz.q(xi)
     bound = np.maximum(bound, 0.0)
     u, _, _, _, _ = _return_map(u, k, bound)
-    spin_inc = _spin_increments(phi, xi, params.a, h)
+    sc1, sc0 = _spin_coefficients(phi, h)
+    lever0 = lever[:-1]
     I_sig = 0.5 * h * (sig[:-1] + sig[1:])
     F = np.empty((n_s, 2))
     delta = np.empty((n_s, 2))
@@ -443,10 +453,10 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
     iters_max = 0
     for n in range(n_s - 1):
         w = u[:, :-1].copy()
-        w[1] += spin_inc[n]
+        w[1] += sc1[n] * lever0 + sc0[n]
         rhs = delta[n] + I_sig[n]
 
-        def force(S):
+        def force(S, w=w):
             trial = w + S[:, None]
             proj, slide, fac, q, qn = _return_map(trial, k, b1)
             return proj, slide, fac, q, qn, k * (proj @ c1)
@@ -455,12 +465,14 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
         S = I_sig[n].copy() if rigid else (rhs - comp * k * (w @ c1)) / (
             1.0 + comp * k * (2 * params.a - 0.5 * h))
         proj, slide, fac, q, qn, Fs = force(S)
+        iters = 0
         if not rigid:
             R = comp * Fs - (rhs - S)
             scale = max(np.max(np.abs(rhs)), h * 1e-6)
-            for it in range(60):
+            for _ in range(60):
                 if np.max(np.abs(R)) <= 1e-13 * scale:
                     break
+                iters += 1
                 # Tangent dF/dS: stick bristles contribute K c, sliding ones the radial
                 # tangent (bound/|q|)(I - qhat qhat^T) (exact for isotropic K).
                 J = np.diag(k * c1[~slide].sum())
@@ -487,7 +499,7 @@ def _simulate_brush_limited(params, h, xi, s, sig, phi, k, comp, u, keep_mask, c
                     f"simulate_brush(limited): carcass coupling did not converge at "
                     f"s = {s[n + 1]:.6g} m (residual {R})"
                 )
-            iters_max = max(iters_max, it)
+            iters_max = max(iters_max, iters)
         u = np.empty_like(u)
         u[:, 0] = 0.0
         u[:, 1:] = proj

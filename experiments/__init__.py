@@ -1,0 +1,4 @@
+"""Experiments: scenarios, runners, plots and the ``testbench`` command line.
+
+The only package that writes files.
+"""

@@ -1,0 +1,64 @@
+"""``testbench`` command line (also ``python -m experiments``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from exc
+    if value < 4:
+        raise argparse.ArgumentTypeError(f"must be at least 4, got {value}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="testbench",
+        description="Vehicle-dynamics estimation and control testbench built on the transient "
+                    "tyre models of Romano, Bruzelius and Jacobson (VSD 2024).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    pf = sub.add_parser("paper-figures", help="regenerate the situations of Figs. 2-8 of the paper")
+    pf.add_argument("--out", default="results/paper-figures", help="output folder (default: %(default)s)")
+    pf.add_argument("--cells", type=_positive_int, default=200,
+                    help="cells over the contact length (default: %(default)s)")
+    pf.add_argument("--contact-lengths", type=float, default=8.0,
+                    help="simulated distance in contact lengths 2a (default: %(default)s)")
+
+    bd = sub.add_parser("bench-distributed",
+                        help="benchmark: time, error and memory of the distributed solvers vs n_cells")
+    bd.add_argument("--out", default="results/bench-distributed", help="output folder")
+    bd.add_argument("--repeat", type=_positive_int, default=15, help="timing repeats (median)")
+    bd.add_argument("--cells", type=_positive_int, nargs="+", default=[25, 50, 100, 200, 400, 800],
+                    help="grid sizes to measure")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "paper-figures":
+        from . import paper_figures
+
+        if not args.contact_lengths > 3.0:
+            print("testbench: --contact-lengths must exceed 3 (the last snapshot)", file=sys.stderr)
+            return 2
+        summary = paper_figures.run(args.out, n_cells=args.cells,
+                                    contact_lengths=args.contact_lengths)
+        print(f"[paper-figures] summary: {args.out}/summary.json")
+        return 1 if summary["errors"] else 0
+    if args.command == "bench-distributed":
+        from . import bench_distributed
+
+        bench_distributed.run(args.out, cells=args.cells, repeat=args.repeat)
+        return 0
+    raise AssertionError(args.command)  # argparse rejects unknown commands
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,189 @@
+"""Reproduce the situations of Figs. 2-8 of Romano, Bruzelius, Jacobson (VSD 2024).
+
+Each figure is a small declarative case: parameters, inputs and which model solves it.
+The runner solves every case, writes one PNG per figure, a CSV of each force transient
+(loadable with pandas) and ``summary.json`` with, per case, the travelled distance (in
+contact lengths 2a) at which each force first reaches 95 % of its steady value.
+
+Input values not given in the paper's captions are chosen here and listed in
+``summary.json`` under ``inputs``; see docs/paper-figures.md.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tyremodels import SlipInputs, analytic, steady
+from tyremodels.distributed import simulate_brush, simulate_lugre
+from tyremodels.params import VR_FIG6, brush_fig2, brush_fig4, lugre_fig6, lugre_fig7, lugre_fig8
+
+#: Nondimensional distances s / (2a) of the stress snapshots.
+SNAPSHOTS = (0.25, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One solved situation of a figure."""
+
+    key: str
+    label: str
+    model: str  # "brush" | "brush-limited" | "lugre"
+    params: object
+    inputs: dict
+    closed_form: bool = False  # overlay the closed-form solution (Figs. 2-3)
+
+
+@dataclass(frozen=True)
+class Figure:
+    name: str
+    title: str
+    kind: str  # "stress" (Figs. 2-6) or "transient" (Figs. 7-8)
+    components: tuple  # which stress components to draw: ("x", "y") or ("y",)
+    cases: tuple = field(default_factory=tuple)
+
+
+def _figures() -> list[Figure]:
+    p2, p4 = brush_fig2(), brush_fig4()
+    lat = dict(sigma_y=0.3)
+    return [
+        Figure("fig2", "Fig. 2: brush, flexible carcass, vanishing sliding", "stress", ("x", "y"), (
+            Case("fig2_longitudinal", r"$\sigma_x = 0.3$", "brush", p2, dict(sigma_x=0.3), True),
+            Case("fig2_lateral", r"$\sigma_y = 0.3$", "brush", p2, lat, True),
+        )),
+        Figure("fig3", "Fig. 3: lateral slip and spin, vanishing sliding", "stress", ("y",), (
+            Case("fig3_concordant", r"$\sigma_y = 0.3$, $\varphi = +0.07$ 1/m", "brush", p2,
+                 dict(sigma_y=0.3, phi=0.07), True),
+            Case("fig3_discordant", r"$\sigma_y = 0.3$, $\varphi = -0.07$ 1/m", "brush", p2,
+                 dict(sigma_y=0.3, phi=-0.07), True),
+        )),
+        Figure("fig4", "Fig. 4: brush, flexible carcass, limited friction", "stress", ("x", "y"), (
+            Case("fig4_longitudinal", r"$\sigma_x = 0.14$", "brush-limited", p4, dict(sigma_x=0.14)),
+            Case("fig4_lateral", r"$\sigma_y = 0.14$", "brush-limited", p4, dict(sigma_y=0.14)),
+        )),
+        Figure("fig5", "Fig. 5: lateral slip and spin, limited friction", "stress", ("y",), (
+            Case("fig5_concordant", r"$\varphi = +0.07$ 1/m", "brush-limited", p4,
+                 dict(sigma_y=0.14, phi=0.07)),
+            Case("fig5_discordant", r"$\varphi = -0.07$ 1/m", "brush-limited", p4,
+                 dict(sigma_y=0.14, phi=-0.07)),
+        )),
+        Figure("fig6", "Fig. 6: LuGre-brush, flexible carcass, Case I and Case II", "stress",
+               ("x", "y"), (
+                   Case("fig6_caseI_longitudinal", r"Case I, $\sigma_x = 0.14$", "lugre",
+                        lugre_fig6("I"), dict(sigma_x=0.14, Vr=VR_FIG6)),
+                   Case("fig6_caseII_longitudinal", r"Case II, $\sigma_x = 0.14$", "lugre",
+                        lugre_fig6("II"), dict(sigma_x=0.14, Vr=VR_FIG6)),
+                   Case("fig6_caseI_lateral", r"Case I, $\sigma_y = 0.14$", "lugre",
+                        lugre_fig6("I"), dict(sigma_y=0.14, Vr=VR_FIG6)),
+                   Case("fig6_caseII_lateral", r"Case II, $\sigma_y = 0.14$", "lugre",
+                        lugre_fig6("II"), dict(sigma_y=0.14, Vr=VR_FIG6)),
+               )),
+        Figure("fig7", "Fig. 7: LuGre-brush Case I, lateral slip and spin", "transient", ("y",),
+               tuple(_transient_cases("fig7", lugre_fig7()))),
+        Figure("fig8", "Fig. 8: LuGre-brush Case II, lateral slip and spin", "transient", ("y",),
+               tuple(_transient_cases("fig8", lugre_fig8()))),
+    ]
+
+
+def _transient_cases(prefix, params):
+    combos = [(0.05, 0.0), (0.05, 1.0), (0.05, -1.0), (0.14, 1.0), (0.0, 1.0)]
+    out = []
+    for sy, ph in combos:
+        out.append(Case(f"{prefix}_sy{sy:g}_phi{ph:+g}",
+                        rf"$\sigma_y = {sy:g}$, $\varphi = {ph:+g}$ 1/m", "lugre", params,
+                        dict(sigma_y=sy, phi=ph, Vr=VR_FIG6)))
+    return out
+
+
+def _solve(case: Case, s_end: float, n_cells: int, keep):
+    inp = SlipInputs(**case.inputs)
+    if case.model == "brush":
+        return simulate_brush(case.params, inp, s_end, n_cells, keep=keep)
+    if case.model == "brush-limited":
+        return simulate_brush(case.params, inp, s_end, n_cells, friction="limited", keep=keep)
+    return simulate_lugre(case.params, inp, s_end, n_cells, keep=keep)
+
+
+def _steady(case: Case):
+    c = case.inputs
+    sx, sy, ph = c.get("sigma_x", 0.0), c.get("sigma_y", 0.0), c.get("phi", 0.0)
+    if case.model == "brush":
+        return steady.brush_steady(case.params, sx, sy, ph, friction="infinite")
+    if case.model == "brush-limited":
+        return steady.brush_steady(case.params, sx, sy, ph)
+    return steady.lugre_steady(case.params, sx, sy, ph, Vr=c.get("Vr", VR_FIG6))
+
+
+def first_reach(s: np.ndarray, f: np.ndarray, target: float, fraction: float = 0.95):
+    """First s where f reaches ``fraction`` of ``target`` (linear interpolation), or None."""
+    if target == 0.0 or not math.isfinite(target):
+        return None
+    g = f / target - fraction
+    hit = np.nonzero(g >= 0.0)[0]
+    if hit.size == 0:
+        return None
+    j = int(hit[0])
+    if j == 0:
+        return float(s[0])
+    return float(s[j - 1] + (s[j] - s[j - 1]) * (-g[j - 1]) / (g[j] - g[j - 1]))
+
+
+def run(out: str | Path, n_cells: int = 200, contact_lengths: float = 8.0, log=print) -> dict:
+    """Solve every case, write the plots, CSVs and summary.json into ``out``."""
+    from . import plotting
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"n_cells": n_cells, "snapshots_s_over_2a": list(SNAPSHOTS), "cases": {},
+               "errors": {}}
+    for fig in _figures():
+        log(f"[paper-figures] {fig.name}: {len(fig.cases)} case(s)")
+        results = []
+        for case in fig.cases:
+            try:
+                results.append(_run_case(case, fig, n_cells, contact_lengths, summary, out))
+            except Exception as exc:  # keep finished results when one case fails
+                summary["errors"][case.key] = f"{type(exc).__name__}: {exc}"
+                log(f"[paper-figures]   {case.key} FAILED: {exc}")
+        if results:
+            path = plotting.paper_figure(fig, results, out / f"{fig.name}.png")
+            log(f"[paper-figures]   wrote {path}")
+        (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _run_case(case, fig, n_cells, contact_lengths, summary, out):
+    a = case.params.a
+    s_end = contact_lengths * 2 * a
+    snaps = np.array(SNAPSHOTS) * 2 * a
+    sol = _solve(case, s_end, n_cells, keep=snaps)
+    ref = None
+    if case.closed_form:
+        ref = analytic.brush_flexible(case.params, SlipInputs(**case.inputs), snaps,
+                                      xi=np.linspace(0, 2 * a, 301))
+    ss = _steady(case)
+    steady_vals = {"Fx": float(ss.Fx), "Fy": float(ss.Fy), "Mz": float(ss.Mz)}
+    # A steady value below these is a zero by symmetry (e.g. Mz without lateral force).
+    floor = {"Fx": 1e-6, "Fy": 1e-6, "Mz": 1e-6 * a}
+    scale = max(abs(steady_vals["Fx"]), abs(steady_vals["Fy"]), 1.0)
+    meaningful = {k: abs(v) > floor[k] * scale for k, v in steady_vals.items()}
+    reach = {f: {} for f in ("95", "99")}
+    for name in ("Fx", "Fy", "Mz"):
+        for frac in ("95", "99"):
+            r = (first_reach(sol.s, getattr(sol, name), steady_vals[name], int(frac) / 100)
+                 if meaningful[name] else None)
+            reach[frac][name] = None if r is None else r / (2 * a)
+    summary["cases"][case.key] = {
+        "figure": fig.name, "label": case.label, "model": case.model,
+        "inputs": case.inputs, "steady": steady_vals,
+        "final_over_steady": {k: (float(getattr(sol, k)[-1]) / v if meaningful[k] else None)
+                              for k, v in steady_vals.items()},
+        "reach95_contact_lengths": reach["95"],
+        "reach99_contact_lengths": reach["99"],
+    }
+    sol.to_dataframe().to_csv(out / f"{case.key}.csv", index=False)
+    return case, sol, ref
