@@ -1,0 +1,130 @@
+"""A tiny namespace shim so that each right-hand side is written once and evaluated
+with NumPy (simulation) or CasADi symbols (MPC constraints, EKF Jacobians).
+
+Model code receives ``ops`` (``NP`` or ``CA``) and uses only the functions below; no
+Python ``if`` on a state or input value (DESIGN.md, Sect. 3).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+class _NumpyOps:
+    name = "numpy"
+    exp = staticmethod(np.exp)
+    expm1 = staticmethod(np.expm1)
+    sqrt = staticmethod(np.sqrt)
+    sin = staticmethod(np.sin)
+    cos = staticmethod(np.cos)
+    atan = staticmethod(np.arctan)
+    fabs = staticmethod(np.abs)
+    fmax = staticmethod(np.maximum)
+    fmin = staticmethod(np.minimum)
+    tanh = staticmethod(np.tanh)
+
+    @staticmethod
+    def if_else(cond, a, b):
+        return np.where(cond, a, b)
+
+    @staticmethod
+    def vertcat(*xs):
+        return np.array([np.asarray(x, dtype=float).reshape(()) for x in xs])
+
+    @staticmethod
+    def zeros(n):
+        return np.zeros(n)
+
+    @staticmethod
+    def solve(A, b):
+        return np.linalg.solve(A, b)
+
+    @staticmethod
+    def matrix(rows):
+        return np.array([[np.asarray(v, dtype=float).reshape(()) for v in r] for r in rows])
+
+    @staticmethod
+    def mtimes(A, B):
+        return A @ B
+
+    @staticmethod
+    def eye(n):
+        return np.eye(n)
+
+
+class _CasadiOps:
+    name = "casadi"
+    exp = staticmethod(ca.exp)
+    sqrt = staticmethod(ca.sqrt)
+    sin = staticmethod(ca.sin)
+    cos = staticmethod(ca.cos)
+    atan = staticmethod(ca.atan)
+    fabs = staticmethod(ca.fabs)
+    fmax = staticmethod(ca.fmax)
+    fmin = staticmethod(ca.fmin)
+    tanh = staticmethod(ca.tanh)
+
+    @staticmethod
+    def expm1(x):
+        return ca.expm1(x)
+
+    @staticmethod
+    def if_else(cond, a, b):
+        return ca.if_else(cond, a, b)
+
+    @staticmethod
+    def vertcat(*xs):
+        return ca.vertcat(*xs)
+
+    @staticmethod
+    def zeros(n):
+        return ca.SX.zeros(n)
+
+    @staticmethod
+    def solve(A, b):
+        return ca.solve(A, b)
+
+    @staticmethod
+    def matrix(rows):
+        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+    @staticmethod
+    def mtimes(A, B):
+        return ca.mtimes(A, B)
+
+    @staticmethod
+    def eye(n):
+        return ca.SX.eye(n)
+
+
+NP = _NumpyOps()
+CA = _CasadiOps()
+
+
+def ops_for(*values):
+    """CA if any value is a CasADi symbol or matrix, NP otherwise."""
+    for v in values:
+        if isinstance(v, (ca.SX, ca.MX, ca.DM)):
+            return CA
+    return NP
+
+
+def expm_taylor(M, ops, squarings: int = 12, order: int = 10):
+    """Matrix exponential by scaling and squaring of a truncated Taylor series.
+
+    Works on NumPy arrays and CasADi SX/MX alike (CasADi's own ``expm`` has no SX
+    implementation).  Accurate to ~1e-14 relative for ``||M|| <~ 2^squarings``; the
+    tyre models use it for one-step zero-order-hold maps whose largest rate times the
+    step is at most a few hundred.
+    """
+    n = M.shape[0]
+    A = M / float(2**squarings)
+    E = ops.eye(n)
+    term = ops.eye(n)
+    for k in range(1, order + 1):
+        term = ops.mtimes(term, A) / float(k)
+        E = E + term
+    for _ in range(squarings):
+        E = ops.mtimes(E, E)
+    return E

@@ -1,0 +1,389 @@
+"""Lumped LuGre-brush models with carcass compliance (Sect. 4.3, Eqs. 56-67).
+
+States (declared once, :attr:`LumpedLuGre.state_names`):
+
+* Case I (c1 + c2 = 0, Eqs. 56-64) or a rigid carcass: ``zx, zy`` (the averaged
+  frictional state z_hat of Eq. 56, m) and ``zyx`` (Eq. 61, m).
+* Case II with flexible carcass (Eqs. 65-67): ``Fx, Fy`` (N) as well.
+
+The paper leaves the curvatures kappa (Eqs. 60, 64) open.  Two lumpings are offered,
+both exact in steady state (the steady profile is the closed-form solution of Eq. 14
+with d/ds = 0, integrated here in closed form for uniform and parabolic pressure):
+
+``lumping="paper"``
+    kappa_x, kappa_y, kappa_yx evaluated with the steady-state distribution z_ss of
+    the current inputs (Eqs. 60, 64), as the paper suggests.  The lumped force
+    equation then has the paper's structure ``dz/ds = f - (lambda + kappa) z``.  For
+    pure spin with a symmetric pressure its source vanishes (f_y = sigma_y = 0), so the
+    lumped lateral force stays zero although the distributed one does not.
+``lumping="affine"``
+    The boundary/nonlocal term ``B(z) = (z(2a) q(2a) - int z q') / F_z`` is replaced by
+    its steady value plus a linear correction, ``B ~ B_ss + kappa0 (z - z_ss)``, with
+    kappa0 the curvature of the translational steady profile.  This gives
+    ``dz/ds = -S' dF/ds + (lambda + kappa0) (z_ss - z)``: the same state count, exact in
+    steady state, well defined for pure spin, at sigma -> 0 and through sign changes of
+    the slip.  It is the default because its transient error is smaller on the test
+    battery (docs/lumped.md).
+
+Everything is written in the time domain (d/dt = V_r d/ds) in terms of the contact
+inputs of :mod:`tyremodels.interface`: ``V_r sigma = -V_s``, ``V_r lambda = c0 v_mu/g``
+and ``V_r kappa`` stay finite as V_r -> 0.  V_r appears in a denominator only inside the
+bounded steady-profile shape functions, as ``max(V_r, v_floor)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .backend import NP, ops_for
+from .interface import IFZ, IPSI, ITHETA, IVR, IVSX, IVSY, from_slips, zoh_matrices
+from .params import LuGreParams
+from .pressure import ParabolicPressure, UniformPressure
+from .solution import TyreSolution
+
+_SERIES_TERMS = 28
+_SWITCH = 2.0
+
+
+def _series_coeffs(n: int, shift: int):
+    # sum_k (-x)^k / ((k + 1 + shift)! (n + k + 1)); shift 0: Q_n, shift 1: R_n
+    return [(-1.0) ** k / (math.factorial(k + 1 + shift) * (n + k + 1)) for k in range(_SERIES_TERMS)]
+
+
+_QC = {n: _series_coeffs(n, 0) for n in range(1, 8)}
+_RC = {n: _series_coeffs(n, 1) for n in range(1, 9)}
+
+
+def _poly(coeffs, x):
+    out = 0.0
+    for c in reversed(coeffs):
+        out = out * x + c
+    return out
+
+
+def _gamma(m: int, x, ops):
+    """int_0^1 t^m exp(-x t) dt for x >= 2 (closed form)."""
+    s = 0.0
+    term = 1.0
+    for k in range(m + 1):
+        if k:
+            term = term * x / k
+        s = s + term
+    return math.factorial(m) / x ** (m + 1) * (1.0 - ops.exp(-x) * s)
+
+
+def shape_Q(n: int, x, ops=NP):
+    """Q_n(x) = int_0^1 t^n phi1(x t) dt, phi1(y) = (1 - e^-y)/y (n >= 1, x >= 0)."""
+    xs = ops.fmin(x, _SWITCH)
+    xc = ops.fmax(x, _SWITCH)
+    closed = (1.0 / n - _gamma(n - 1, xc, ops)) / xc
+    return ops.if_else(x < _SWITCH, _poly(_QC[n], xs), closed)
+
+
+def shape_R(n: int, x, ops=NP):
+    """R_n(x) = int_0^1 t^n psi(x t) dt, psi(y) = (1 - phi1(y))/y (n >= 2, x >= 0)."""
+    xs = ops.fmin(x, _SWITCH)
+    xc = ops.fmax(x, _SWITCH)
+    closed = (1.0 / n - shape_Q(n - 1, xc, ops)) / xc
+    return ops.if_else(x < _SWITCH, _poly(_RC[n], xs), closed)
+
+
+def _phi1(x, ops):
+    xs = ops.fmax(x, 1e-8)
+    return ops.if_else(x < 1e-8, 1.0 - 0.5 * x, -ops.expm1(-xs) / xs)
+
+
+def _psi(x, ops):
+    xs = ops.fmin(x, 0.1)
+    xc = ops.fmax(x, 0.1)
+    series = 0.5 - xs / 6 + xs**2 / 24 - xs**3 / 120 + xs**4 / 720 - xs**5 / 5040 + xs**6 / 40320
+    return ops.if_else(x < 0.1, series, (1.0 - _phi1(xc, ops)) / xc)
+
+
+class SteadyProfile:
+    """Closed-form weighted integrals of the steady LuGre profile
+    ``z(xi) = A E1(xi) + B (a E1(xi) - G2(xi))`` (Eq. 14 with d/ds = 0; A = sigma,
+    B = phi), for a polynomial pressure ``q = F_z / L p(xi / L)``, L = 2a.
+
+    ``E1 = int_0^xi exp(-lambda (xi - t)) dt``, ``G2 = int_0^xi exp(-lambda (xi - t)) t dt``.
+    """
+
+    def __init__(self, a: float, p_coeffs, lam, A, B, ops=NP):
+        self.a, self.L, self.p = a, 2 * a, list(p_coeffs)
+        x = lam * self.L
+        self._Q = {n: shape_Q(n, x, ops) for n in range(1, len(self.p) + 4)}
+        self._R = {n: shape_R(n, x, ops) for n in range(2, len(self.p) + 5)}
+        self.A, self.B = A, B
+        L = self.L
+        self.z_end = (A + B * a) * L * _phi1(x, ops) - B * L * L * _psi(x, ops)
+
+    def zint(self, m: int):
+        """int_0^1 z(L t) t^m dt (m)."""
+        return (self.A + self.B * self.a) * self.L * self._Q[m + 1] - self.B * self.L**2 * self._R[m + 2]
+
+    def _sum(self, weights):
+        out = 0.0
+        for m, w in weights:
+            if w != 0.0:
+                out = out + w * self.zint(m)
+        return out
+
+    @property
+    def zhat(self):
+        """(1/F_z) int z q dxi, Eq. (56) (m)."""
+        return self._sum([(k, pk) for k, pk in enumerate(self.p)])
+
+    @property
+    def zyx(self):
+        """(1/(a F_z)) int xi z q dxi, Eq. (61) (m)."""
+        return self.L / self.a * self._sum([(k + 1, pk) for k, pk in enumerate(self.p)])
+
+    def mean_delay(self, weight_power: int = 0):
+        """Mean delay (m) of the rigid-carcass step response of the weighted average
+        ``int xi^w z q`` (w = 0: z_hat, w = 1: z_yx) for the translational profile
+        (B = 0): ``int xi^w (xi E1 - G2) q / int xi^w E1 q``, since the field after a step
+        is ``z(xi, s) = sigma E1(min(xi, s))``."""
+        w = weight_power
+        num = 0.0
+        den = 0.0
+        for k, pk in enumerate(self.p):
+            if pk != 0.0:
+                num = num + pk * (self.L * self.zint(k + 1 + w) - self.L**2 * self.A * self._R[k + 2 + w])
+                den = den + pk * self.zint(k + w)
+        return num / den
+
+    @property
+    def boundary(self):
+        """(z(2a) q(2a) - int z dq/dxi) / F_z, the kappa numerator of Eq. (60) (-)."""
+        p1 = sum(self.p)
+        return (self.z_end * p1 - self._sum([(k - 1, k * pk) for k, pk in enumerate(self.p) if k])) / self.L
+
+    @property
+    def boundary_yx(self):
+        """(2a z(2a) q(2a) - int z (q + xi dq/dxi)) / (a F_z), the numerator of Eq. (64) (-)."""
+        p1 = sum(self.p)
+        return (self.z_end * p1 - self._sum([(k, (1 + k) * pk) for k, pk in enumerate(self.p)])) / self.a
+
+
+def _pressure_poly(params: LuGreParams):
+    qz = params.qz
+    if isinstance(qz, UniformPressure):
+        return [1.0]
+    if isinstance(qz, ParabolicPressure):
+        return [0.0, 6.0, -6.0]
+    raise ValueError(
+        "LumpedLuGre supports the 'uniform' and 'parabolic' pressure distributions "
+        f"(closed-form steady profiles); got {getattr(qz, 'name', qz)!r}"
+    )
+
+
+LUMPINGS = ("matched", "affine", "paper")
+
+
+class LumpedLuGre:
+    """Lumped LuGre-brush tyre with rigid or flexible carcass, Case I or Case II.
+
+    Parameters
+    ----------
+    params : LuGreParams
+        c1 + c2 must be zero in both directions (Case I) or nonzero in both (Case II).
+    carcass : {"flexible", "rigid"}
+        "rigid" uses S' = 0 whatever ``params.Cx``, ``params.Cy`` say.
+    lumping : {"affine", "paper"}
+        Choice of the curvatures kappa (module docstring).
+    v_floor : float
+        Speed (m/s) below which V_r is replaced by v_floor inside the steady-profile
+        shape functions only.
+    """
+
+    def __init__(self, params: LuGreParams, carcass: str = "flexible", lumping: str = "affine",
+                 v_floor: float = 1e-3):
+        if not isinstance(params, LuGreParams):
+            raise TypeError(f"LumpedLuGre: params must be LuGreParams, got {type(params).__name__}")
+        if carcass not in ("flexible", "rigid"):
+            raise ValueError(f"LumpedLuGre: carcass = {carcass!r}; use 'flexible' or 'rigid'")
+        if lumping not in LUMPINGS:
+            raise ValueError(f"LumpedLuGre: lumping = {lumping!r}; use one of {LUMPINGS}")
+        if params.case(0) != params.case(1):
+            raise ValueError("LumpedLuGre: c1 + c2 must be zero in both directions (Case I) or "
+                             "nonzero in both (Case II)")
+        if not (v_floor > 0 and math.isfinite(v_floor)):
+            raise ValueError(f"LumpedLuGre: v_floor = {v_floor!r} must be > 0 (m/s)")
+        self.params, self.carcass, self.lumping, self.v_floor = params, carcass, lumping, v_floor
+        self.p_coeffs = _pressure_poly(params)
+        p = params
+        self.comp = (0.0, 0.0) if carcass == "rigid" else (p.Sx, p.Sy)
+        self.case = p.case(0)
+        self.has_force_states = self.case == "II" and carcass == "flexible" and min(self.comp) > 0
+        if self.case == "II" and carcass == "flexible" and min(self.comp) == 0.0:
+            raise ValueError("LumpedLuGre: a flexible carcass needs finite Cx and Cy "
+                             "(use carcass='rigid')")
+        base = (("zx", "m"), ("zy", "m"), ("zyx", "m"))
+        layout = ((("Fx", "N"), ("Fy", "N")) + base) if self.has_force_states else base
+        self.state_names = tuple(n for n, _ in layout)
+        self.state_units = tuple(un for _, un in layout)
+        # Normalised pressure moments mu_k = int_0^1 t^k p(t) dt.
+        mu = [sum(c / (k + j + 1) for j, c in enumerate(self.p_coeffs)) for k in range(3)]
+        a, L = p.a, 2 * p.a
+        self.m1 = a - L * mu[1]  # int (a - xi) q / F_z   (m)
+        self.m2 = a * a - 2 * a * L * mu[1] + L * L * mu[2]  # int (a - xi)^2 q / F_z  (m^2)
+        self.mxi = L * mu[1]  # int xi q / F_z  (m)
+        self.maxi = a * L * mu[1] - L * L * mu[2]  # int (a - xi) xi q / F_z  (m^2)
+
+    @property
+    def name(self) -> str:
+        return f"lumped LuGre ({self.case}, {self.carcass}, {self.lumping})"
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(len(self.state_names))
+
+    # -- the one right-hand side -------------------------------------------------------
+    def _evaluate(self, x, u, ops):
+        p = self.params
+        a = p.a
+        Vr, Vsx, Vsy, psi, Fz, th = (u[i] for i in (IVR, IVSX, IVSY, IPSI, IFZ, ITHETA))
+        eps = 1e-9
+        v_mu = ops.sqrt(Vsx * Vsx + Vsy * Vsy + eps * eps) - eps  # = V_r |sigma| (Eq. 14)
+        w = v_mu / p.v_s
+        w_d = (w * w + 1e-60) ** (0.5 * p.delta) - 1e-30**p.delta  # smooth |w|^delta
+        g = th * (p.mu_d + (p.mu_s - p.mu_d) * ops.exp(-w_d))  # Eq. (16), scaled by theta
+        nu_x = p.c0x * v_mu / g  # V_r lambda_x (1/s), Eq. (47)
+        nu_y = p.c0y * v_mu / g
+        Veff = ops.fmax(Vr, self.v_floor)
+        lam_x, lam_y = nu_x / Veff, nu_y / Veff
+        pc = self.p_coeffs
+        unit_x = SteadyProfile(a, pc, lam_x, 1.0, 0.0, ops)
+        unit_y = SteadyProfile(a, pc, lam_y, 1.0, 0.0, ops)
+        kap0_x = unit_x.boundary / unit_x.zhat
+        kap0_y = unit_y.boundary / unit_y.zhat
+        kap0_yx = unit_y.boundary_yx / unit_y.zyx
+        sig_x, sig_y, phi = -Vsx / Veff, -Vsy / Veff, psi / Veff
+        prof_y = SteadyProfile(a, pc, lam_y, sig_y, phi, ops)
+        zss_x = sig_x * unit_x.zhat
+        zss_y = prof_y.zhat
+        zyx_ss = prof_y.zyx
+        ft_x = -Vsx  # V_r f_z (Eq. 66a), finite at V_r = 0
+        ft_y = -Vsy + psi * self.m1
+        if self.lumping == "paper":
+            # kappa from the steady distribution, Eqs. (60), (64).  Where the steady state
+            # vanishes the ratio is undefined; the translational curvature is used there.
+            scale_y = ops.fabs(sig_y) * unit_y.zhat + ops.fabs(phi) * a * a + 1e-300
+            ok_y = ops.fabs(zss_y) > 1e-9 * scale_y
+            K_x = kap0_x
+            K_y = ops.if_else(ok_y, prof_y.boundary / ops.if_else(ok_y, zss_y, 1.0), kap0_y)
+            ok_yx = ops.fabs(zyx_ss) > 1e-9 * scale_y
+            K_yx = ops.if_else(ok_yx, prof_y.boundary_yx / ops.if_else(ok_yx, zyx_ss, 1.0), kap0_yx)
+            r_x, r_y = ft_x, ft_y
+            r_yx = (-Vsy * self.mxi + psi * self.maxi) / a
+        else:
+            K_x, K_y, K_yx = kap0_x, kap0_y, kap0_yx
+            if self.lumping == "matched":
+                # Rate chosen so that the lumped step response has the mean delay of the
+                # distributed one: rigid delay T plus carcass delay S' C_sigma.
+                Sx_, Sy_ = self.comp
+                cx = Sx_ * Fz * p.c0x
+                cy = Sy_ * Fz * p.c0y
+                Tx = unit_x.mean_delay(0)
+                Ty = unit_y.mean_delay(0)
+                K_x = (1.0 + cx) / (Tx + cx * unit_x.zhat) - lam_x
+                K_y = (1.0 + cy) / (Ty + cy * unit_y.zhat) - lam_y
+                # z_yx sees the carcass through -S' dF_y/ds (Eq. 63): same matching with
+                # the carcass delay S' C_sigma and its direct feed-through.
+                CF = Fz * p.c0y * unit_y.zhat  # slip stiffness (N per unit slip)
+                K_yx = (1.0 + Sy_ * CF / unit_y.zyx) / (unit_y.mean_delay(1) + Sy_ * CF) - lam_y
+            r_x = (nu_x + Vr * K_x) * zss_x
+            r_y = (nu_y + Vr * K_y) * zss_y
+            r_yx = (nu_y + Vr * K_yx) * zyx_ss
+        if self.has_force_states:
+            Fx_s, Fy_s, zx, zy, zyx = (x[i] for i in range(5))
+        else:
+            zx, zy, zyx = (x[i] for i in range(3))
+        Sx, Sy = self.comp
+        c1x, c1y, c2x, c2y = p.c1x, p.c1y, p.c2x, p.c2y
+        drift_x = r_x - (nu_x + Vr * K_x) * zx  # V_r dz/ds at sigma' = sigma
+        drift_y = r_y - (nu_y + Vr * K_y) * zy
+        # Stress integral with sigma' = sigma (Eqs. 18, 20a; F_eq of docs/numerics.md).
+        Feq_x = Fz * p.c0x * zx + c1x * Fz * drift_x + c2x * Fz * ft_x
+        Feq_y = Fz * p.c0y * zy + c1y * Fz * drift_y + c2y * Fz * ft_y
+        if self.has_force_states:
+            # Eq. (65) solved for dF/dt: tau dF/dt = F_eq - F, tau = F_z S' (c1 + c2).
+            dFx = (Feq_x - Fx_s) / (Fz * Sx * (c1x + c2x))
+            dFy = (Feq_y - Fy_s) / (Fz * Sy * (c1y + c2y))
+            dzx = drift_x - Sx * dFx
+            dzy = drift_y - Sy * dFy
+            Fx, Fy = Fx_s, Fy_s
+        else:
+            # Eq. (58): (I + F_z S' C0) dz/dt = ...  (S' = 0 for a rigid carcass).
+            dzx = drift_x / (1.0 + Sx * Fz * p.c0x)
+            dzy = drift_y / (1.0 + Sy * Fz * p.c0y)
+            dFx, dFy = Fz * p.c0x * dzx, Fz * p.c0y * dzy
+            Fx, Fy = Feq_x, Feq_y
+        # Eq. (63): the moment state, with V_r sigma'_y = -V_sy - S'_y dF_y/dt.
+        dzyx = r_yx - (nu_y + Vr * K_yx) * zyx - Sy * dFy * self.mxi / a
+        # Eqs. (62), (67).
+        Mz = (a * Fz * p.c0y * (zy - zyx) + a * Fz * c1y * (dzy - dzyx)
+              + c2y * Fz * ((-Vsy - Sy * dFy) * self.m1 + psi * self.m2))
+        if self.has_force_states:
+            xdot = ops.vertcat(dFx, dFy, dzx, dzy, dzyx)
+        else:
+            xdot = ops.vertcat(dzx, dzy, dzyx)
+        return xdot, (Fx, Fy, Mz)
+
+    def rhs(self, x, u):
+        """dx/dt (state units per second)."""
+        return self._evaluate(x, u, ops_for(x, u))[0]
+
+    def forces(self, x, u):
+        """(Fx, Fy, Mz) in N, N, N m."""
+        return self._evaluate(x, u, ops_for(x, u))[1]
+
+    def steady_state(self, u) -> np.ndarray:
+        """State with rhs = 0 at frozen inputs (m, N)."""
+        from .interface import linear_parts
+
+        A, b = linear_parts(self, np.asarray(u, dtype=float))
+        return np.linalg.solve(A, -b)
+
+    # -- travelled-distance form, for line-by-line comparison with the PDE -----------
+    def simulate(self, inputs, s_end: float, n_cells: int = 200, *, x0=None) -> TyreSolution:
+        """Integrate in travelled distance on the grid of the distributed solvers
+        (``h = 2a / n_cells``), exact ZOH per step with inputs at the step midpoint
+        (dx/ds = rhs / V_r, so one step of length h is a time step h / V_r)."""
+        from .distributed import _grid
+
+        h, _, s = _grid(self.params.a, n_cells, s_end, "LumpedLuGre.simulate")
+        mid = inputs.evaluate(0.5 * (s[:-1] + s[1:]))
+        nodes = inputs.evaluate(s)
+        Fz = self.params.Fz
+        x = self.initial_state() if x0 is None else np.asarray(x0, dtype=float)
+        F = np.empty((s.size, 3))
+
+        def u_at(v, i):
+            return from_slips(v["sigma_x"][i], v["sigma_y"][i], v["phi"][i], v["Vr"][i], Fz)
+
+        F[0] = np.asarray(self.forces(x, u_at(nodes, 0)), dtype=float)
+        cache_key, cache = None, None
+        for n in range(s.size - 1):
+            u = u_at(mid, n)
+            key = u.tobytes()
+            if key != cache_key:
+                cache_key = key
+                cache = _ZohCache(self, u, h / u[IVR])
+            x = cache.step(x)
+            F[n + 1] = np.asarray(self.forces(x, u_at(nodes, n + 1)), dtype=float)
+        comp = np.array(self.comp)
+        delta = comp * F[:, :2]
+        return TyreSolution(s=s, xi=np.zeros(0), Fx=F[:, 0], Fy=F[:, 1], Mz=F[:, 2], delta=delta,
+                            meta=dict(model=self.name, n_cells=n_cells, h=h))
+
+
+class _ZohCache:
+    """Precomputed ZOH map for frozen inputs (the map is affine: x -> E x + e)."""
+
+    def __init__(self, model, u, dt):
+        self.E, self.e = zoh_matrices(model, u, dt)
+
+    def step(self, x):
+        return self.E @ x + self.e
