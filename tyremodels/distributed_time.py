@@ -1,0 +1,167 @@
+"""The distributed LuGre-brush tyre in the time domain, the reference plant.
+
+State vector (declared in :attr:`DistributedLuGreTyre.state_names`): the frictional
+state field ``z_x``, ``z_y`` on the nodes ``xi_i = i h`` (m), the forces ``Fx``, ``Fy``
+(N; with F = C' delta) and the sub-cell position ``frac`` of the bristles (cells).
+
+:meth:`step` uses the characteristic scheme of :mod:`tyremodels.distributed` in time:
+in ``dt`` the bristles travel ``V_r dt / h`` cells; every whole cell is one substep of a
+shift plus the exact exponential integration of the dissipative term, with the transient
+sliding speed ``V_r sigma'`` found implicitly from ``C' delta = F`` (Eq. 10) and the
+Case II force mode integrated exponentially.  The fraction of a cell left over is kept in
+``frac``; between shifts the bristles stay on their nodes (an O(h) phase error in the
+quadrature, i.e. a delay below h / V_r).  At ``V_r = 0`` (locked wheel) there is no
+transport and every bristle integrates its ODE ``dz/dt = -V_s' - (c0 v_mu / g) z`` in
+place, so the plant is well defined at lock and at standstill.
+
+:meth:`rhs` gives the method-of-lines right-hand side (first-order upwind transport) for
+generic integrators.  Only the NumPy path exists for this model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .distributed import _phi1, _trapz_weights
+from .friction import sliding_function
+from .interface import IFZ, IPSI, ITHETA, IVR, IVSX, IVSY
+from .params import LuGreParams
+
+
+class DistributedLuGreTyre:
+    """LuGre-brush PDE tyre (rigid or flexible carcass, Case I or II) in time."""
+
+    def __init__(self, params: LuGreParams, n_cells: int = 100):
+        if not isinstance(params, LuGreParams):
+            raise TypeError("DistributedLuGreTyre: params must be LuGreParams")
+        if not isinstance(n_cells, int) or n_cells < 4:
+            raise ValueError(f"DistributedLuGreTyre: n_cells = {n_cells!r}; use an integer >= 4")
+        p = self.params = params
+        self.n_cells = n_cells
+        self.h = 2 * p.a / n_cells
+        self.xi = self.h * np.arange(n_cells + 1)
+        self.n_nodes = n_cells + 1
+        N = self.n_nodes
+        self.state_names = (tuple(f"zx_{i}" for i in range(N)) + tuple(f"zy_{i}" for i in range(N))
+                            + ("Fx", "Fy", "frac"))
+        self.state_units = ("m",) * (2 * N) + ("N", "N", "-")
+        c = _trapz_weights(self.h, N)
+        self.lever = p.a - self.xi
+        self.c0 = np.array([p.c0x, p.c0y])
+        self.c1 = np.array([p.c1x, p.c1y])
+        self.ct = self.c1 + np.array([p.c2x, p.c2y])
+        self.comp = np.array([p.Sx, p.Sy])
+        # Shape of q_z per unit load: q = F_z qn / F_z0.
+        self.qn1 = p.qz.q(self.xi) / p.Fz
+        dq1 = p.qz.dq(self.xi) / p.Fz
+        self.w_force = c * self.qn1
+        self.w_end = c * dq1
+        self.w_end[-1] -= self.qn1[-1]
+        self.m1 = float(c @ (self.lever * self.qn1))
+        self.m2 = float(c @ (self.lever**2 * self.qn1))
+        self.wm_z = c * self.lever * self.qn1
+        self.wm_i = c * self.qn1 - c * self.lever * dq1
+        self.wm_i[-1] -= p.a * self.qn1[-1]
+        self.lever_mid = p.a - 0.5 * (self.xi[:-1] + self.xi[1:])
+
+    name = "distributed LuGre (PDE)"
+
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(len(self.state_names))
+
+    def _unpack(self, x):
+        N = self.n_nodes
+        return x[: 2 * N].reshape(2, N), x[2 * N: 2 * N + 2], x[2 * N + 2]
+
+    def _coefficients(self, u):
+        p = self.params
+        Vr, Vsx, Vsy, psi, Fz, th = (float(u[i]) for i in (IVR, IVSX, IVSY, IPSI, IFZ, ITHETA))
+        v_mu = math.hypot(Vsx, Vsy)  # = V_r |sigma|
+        g = th * sliding_function(v_mu, p.mu_s, p.mu_d, p.v_s, p.delta)
+        nu = self.c0 * v_mu / g  # V_r lambda (1/s), Eq. (47)
+        alpha = Fz * (self.c0 - self.c1 * nu)  # F_eq weights (times F_z, q = F_z qn1)
+        beta = Fz * Vr * self.c1
+        Vs = np.array([Vsx, Vsy])
+        FC = self.ct * Fz * np.array([-Vsx, -Vsy + psi * self.m1])
+        tauF = Fz * self.comp * self.ct  # Case II force time constant (s)
+        return Vr, Vs, psi, Fz, nu, alpha, beta, FC, tauF
+
+    def _feq(self, z, alpha, beta, FC):
+        return alpha * (z @ self.w_force) + beta * (z @ self.w_end) + FC
+
+    def step(self, x, u, dt: float) -> np.ndarray:
+        """Advance the field by dt (s) with inputs u frozen."""
+        z, F, frac = self._unpack(np.asarray(x, dtype=float))
+        z = z.copy()
+        F = F.copy()
+        Vr, Vs, psi, Fz, nu, alpha, beta, FC, tauF = self._coefficients(u)
+        travel = frac + Vr * dt / self.h
+        k = int(math.floor(travel + 1e-12))
+        frac_new = travel - k
+        nsub = max(k, 1)
+        tau = dt / nsub
+        E = np.exp(-nu * tau)
+        P = tau * _phi1(nu * tau)
+        with np.errstate(divide="ignore"):
+            r = np.where(tauF > 0, tau / np.where(tauF > 0, tauF, 1.0), np.inf)
+        er = np.exp(-r)
+        p1 = _phi1(r)
+        cn, co = 1.0 - p1, p1 - er
+        wf1 = self.w_force[1:].sum()
+        we1 = self.w_end[1:].sum()
+        GP = P * (alpha * wf1 + beta * we1)
+        denom = tau + self.comp * cn * GP
+        A = np.empty((2, self.n_nodes - 1))
+        for j in range(nsub):
+            Feq_old = self._feq(z, alpha, beta, FC)
+            if k:
+                src = z[:, :-1]  # transport one cell
+                lever = self.lever_mid
+            else:
+                src = z[:, 1:]  # bristles stay in place
+                lever = self.lever[1:]
+            np.multiply(src, E[:, None], out=A)
+            A[1] += P[1] * psi * lever
+            GA = alpha * (A @ self.w_force[1:]) + beta * (A @ self.w_end[1:]) + FC
+            delta = self.comp * F
+            S = (delta - tau * Vs - self.comp * (er * F + cn * GA + co * Feq_old)) / denom
+            z[:, 1:] = A + (P * S)[:, None]
+            z[:, 0] = 0.0
+            F = er * F + cn * (GA + GP * S) + co * Feq_old
+        out = np.concatenate([z.ravel(), F, [frac_new]])
+        return out
+
+    def forces(self, x, u):
+        """(Fx, Fy, Mz) in N, N, N m; Mz about the patch centre (Eq. 20b)."""
+        z, F, _ = self._unpack(np.asarray(x, dtype=float))
+        Vr, Vs, psi, Fz, nu, alpha, beta, FC, tauF = self._coefficients(u)
+        Feq = self._feq(z, alpha, beta, FC)
+        dF = np.where(tauF > 0, (Feq - F) / np.where(tauF > 0, tauF, 1.0), 0.0)
+        Vsig_p = -Vs[1] - self.comp[1] * dF[1]  # V_r sigma'_y
+        zy = z[1]
+        Mz = (alpha[1] * (zy @ self.wm_z) - beta[1] * (zy @ self.wm_i)
+              + self.ct[1] * Fz * (Vsig_p * self.m1 + psi * self.m2))
+        return float(F[0]), float(F[1]), float(Mz)
+
+    def rhs(self, x, u):
+        """Method of lines: upwind transport, implicit carcass coupling (Eqs. 14, 49-53)."""
+        z, F, _ = self._unpack(np.asarray(x, dtype=float))
+        Vr, Vs, psi, Fz, nu, alpha, beta, FC, tauF = self._coefficients(u)
+        spin = np.vstack([np.zeros(self.n_nodes), psi * self.lever])
+        R = -Vr * np.diff(z, axis=1, prepend=0.0) / self.h - nu[:, None] * z + spin
+        R[:, 0] = 0.0
+        W1 = alpha * self.w_force[1:].sum() + beta * self.w_end[1:].sum()  # dF_eq / d(V sigma')
+        dFeq_R = alpha * (R @ self.w_force) + beta * (R @ self.w_end)
+        Feq = self._feq(z, alpha, beta, FC)
+        fast = tauF > 0
+        # Case II flexible: tau dF/dt = F_eq - F.  Otherwise F = F_eq and
+        # dF/dt = dF_eq/dt with V sigma' = -V_s - S' dF/dt (Eq. 3 in time).
+        dF_fast = (Feq - F) / np.where(fast, tauF, 1.0)
+        dF_alg = (dFeq_R + W1 * (-Vs)) / (1.0 + self.comp * W1)
+        dF = np.where(fast, dF_fast, dF_alg)
+        Vsig_p = -Vs - self.comp * dF
+        dz = R + Vsig_p[:, None]
+        dz[:, 0] = 0.0
+        return np.concatenate([dz.ravel(), dF, [Vr / self.h]])
