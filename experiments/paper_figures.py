@@ -90,7 +90,8 @@ def _figures() -> list[Figure]:
 
 
 def _transient_cases(prefix, params):
-    combos = [(0.05, 0.0), (0.05, 1.0), (0.05, -1.0), (0.14, 1.0), (0.0, 1.0)]
+    # Spin magnitudes as in Figs. 3 and 5 (the captions of Figs. 7-8 give none).
+    combos = [(0.05, 0.0), (0.05, 0.07), (0.14, 0.07), (0.14, -0.07)]
     out = []
     for sy, ph in combos:
         out.append(Case(f"{prefix}_sy{sy:g}_phi{ph:+g}",

@@ -20,7 +20,7 @@ def test_paper_figures_end_to_end(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert not summary["errors"]
     cases = summary["cases"]
-    assert len(cases) == 2 + 2 + 2 + 2 + 4 + 5 + 5
+    assert len(cases) == 2 + 2 + 2 + 2 + 4 + 4 + 4
     # every case reaches 95 % of its steady longitudinal or lateral force
     for key, c in cases.items():
         r = c["reach95_contact_lengths"]

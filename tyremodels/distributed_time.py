@@ -114,7 +114,7 @@ class DistributedLuGreTyre:
         GP = P * (alpha * wf1 + beta * we1)
         denom = tau + self.comp * cn * GP
         A = np.empty((2, self.n_nodes - 1))
-        for j in range(nsub):
+        for _ in range(nsub):
             Feq_old = self._feq(z, alpha, beta, FC)
             if k:
                 src = z[:, :-1]  # transport one cell

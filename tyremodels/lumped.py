@@ -6,24 +6,27 @@ States (declared once, :attr:`LumpedLuGre.state_names`):
   frictional state z_hat of Eq. 56, m) and ``zyx`` (Eq. 61, m).
 * Case II with flexible carcass (Eqs. 65-67): ``Fx, Fy`` (N) as well.
 
-The paper leaves the curvatures kappa (Eqs. 60, 64) open.  Two lumpings are offered,
-both exact in steady state (the steady profile is the closed-form solution of Eq. 14
-with d/ds = 0, integrated here in closed form for uniform and parabolic pressure):
+The paper leaves the curvatures kappa (Eqs. 60, 64) open.  Three lumpings are offered,
+all exact in steady state (the steady profile is the closed-form solution of Eq. 14 with
+d/ds = 0, integrated here in closed form for uniform and parabolic pressure):
 
 ``lumping="paper"``
-    kappa_x, kappa_y, kappa_yx evaluated with the steady-state distribution z_ss of
-    the current inputs (Eqs. 60, 64), as the paper suggests.  The lumped force
-    equation then has the paper's structure ``dz/ds = f - (lambda + kappa) z``.  For
-    pure spin with a symmetric pressure its source vanishes (f_y = sigma_y = 0), so the
-    lumped lateral force stays zero although the distributed one does not.
+    kappa_x, kappa_y, kappa_yx evaluated with the steady-state distribution z_ss of the
+    current inputs (Eqs. 60, 64), as the paper suggests: ``dz/ds = f - (lambda + kappa) z``.
+    For pure spin with a symmetric pressure its source vanishes (f_y = sigma_y = 0) and
+    lambda + kappa_y = 0, so the lumped lateral force stays zero although the distributed
+    one does not (the steady state is then singular).
 ``lumping="affine"``
-    The boundary/nonlocal term ``B(z) = (z(2a) q(2a) - int z q') / F_z`` is replaced by
-    its steady value plus a linear correction, ``B ~ B_ss + kappa0 (z - z_ss)``, with
-    kappa0 the curvature of the translational steady profile.  This gives
-    ``dz/ds = -S' dF/ds + (lambda + kappa0) (z_ss - z)``: the same state count, exact in
-    steady state, well defined for pure spin, at sigma -> 0 and through sign changes of
-    the slip.  It is the default because its transient error is smaller on the test
-    battery (docs/lumped.md).
+    The boundary/nonlocal term ``B(z) = (z(2a) q(2a) - int z q') / F_z`` is linearised
+    about its steady value, ``B ~ B_ss + kappa0 (z - z_ss)`` with kappa0 the curvature of
+    the translational steady profile, giving ``dz/ds = -S' dF/ds + (lambda + kappa0)
+    (z_ss - z)``: the same state count, defined for pure spin, at sigma -> 0 and through
+    sign changes of the slip.  For pure translational slip it equals "paper".
+``lumping="matched"`` (default)
+    As "affine", with the rates chosen so that the lumped step response has the mean
+    delay (first moment) of the distributed one: the rigid transport delay
+    ``T = int (xi E1 - G2) q / int E1 q`` plus the carcass delay ``S' C_sigma``.  It
+    halves to thirds the transient force error of the paper's lumping (docs/lumped.md).
 
 Everything is written in the time domain (d/dt = V_r d/ds) in terms of the contact
 inputs of :mod:`tyremodels.interface`: ``V_r sigma = -V_s``, ``V_r lambda = c0 v_mu/g``
@@ -191,14 +194,14 @@ class LumpedLuGre:
         c1 + c2 must be zero in both directions (Case I) or nonzero in both (Case II).
     carcass : {"flexible", "rigid"}
         "rigid" uses S' = 0 whatever ``params.Cx``, ``params.Cy`` say.
-    lumping : {"affine", "paper"}
+    lumping : {"matched", "affine", "paper"}
         Choice of the curvatures kappa (module docstring).
     v_floor : float
         Speed (m/s) below which V_r is replaced by v_floor inside the steady-profile
         shape functions only.
     """
 
-    def __init__(self, params: LuGreParams, carcass: str = "flexible", lumping: str = "affine",
+    def __init__(self, params: LuGreParams, carcass: str = "flexible", lumping: str = "matched",
                  v_floor: float = 1e-3):
         if not isinstance(params, LuGreParams):
             raise TypeError(f"LumpedLuGre: params must be LuGreParams, got {type(params).__name__}")

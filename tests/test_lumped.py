@@ -1,0 +1,180 @@
+"""Lumped LuGre models: closed-form shapes, exact steady state, transients vs the PDE."""
+
+import math
+
+import numpy as np
+import pytest
+from helpers import rel_err
+from scipy.integrate import quad
+
+from tyremodels import SlipInputs, steady
+from tyremodels.distributed import simulate_lugre
+from tyremodels.interface import from_slips
+from tyremodels.lumped import LUMPINGS, LumpedLuGre, SteadyProfile, shape_Q, shape_R
+from tyremodels.params import lugre_fig6, lugre_fig7, lugre_fig8
+
+
+def _phi1(y):
+    return -np.expm1(-y) / y if y > 0 else 1.0
+
+
+def _psi(y):
+    return (1 - _phi1(y)) / y if y > 1e-3 else 0.5 - y / 6 + y * y / 24 - y**3 / 120
+
+
+@pytest.mark.parametrize("x", [0.0, 1e-7, 0.3, 1.999, 2.0, 2.001, 7.5, 40.0, 500.0])
+def test_shape_functions_against_quadrature(x):
+    for n in range(1, 6):
+        ref = quad(lambda t, n=n: t**n * _phi1(x * t), 0, 1, epsabs=1e-17, epsrel=1e-14, limit=500,
+                   points=[1e-3, 1e-2, 0.1])[0]
+        assert shape_Q(n, x) == pytest.approx(ref, rel=1e-12, abs=1e-15)
+    for n in range(2, 7):
+        ref = quad(lambda t, n=n: t**n * _psi(x * t), 0, 1, epsabs=1e-17, epsrel=1e-14, limit=500,
+                   points=[1e-3, 1e-2, 0.1])[0]
+        assert shape_R(n, x) == pytest.approx(ref, rel=1e-11, abs=1e-15)
+
+
+@pytest.mark.parametrize("p_coeffs", [[1.0], [0.0, 6.0, -6.0]])
+@pytest.mark.parametrize("lam", [0.0, 3.0, 60.0, 400.0])
+def test_steady_profile_identities(p_coeffs, lam):
+    """Integrating the steady ODE dz/dxi = sigma + phi (a - xi) - lambda z against q gives
+    f = lambda z_hat + B (Eq. 58 at rest) and the z_yx analogue (Eq. 63 at rest)."""
+    a = 0.075
+    sig, phi = 0.07, 0.9
+    prof = SteadyProfile(a, p_coeffs, lam, sig, phi)
+    L = 2 * a
+    mu1 = sum(c / (j + 2) for j, c in enumerate(p_coeffs))
+    mu2 = sum(c / (j + 3) for j, c in enumerate(p_coeffs))
+    m1 = a - L * mu1  # int (a - xi) q / Fz
+    mxi, maxi = L * mu1, a * L * mu1 - L * L * mu2
+    assert lam * prof.zhat + prof.boundary == pytest.approx(sig + phi * m1, rel=1e-11, abs=1e-14)
+    assert lam * prof.zyx + prof.boundary_yx == pytest.approx(
+        (sig * mxi + phi * maxi) / a, rel=1e-11, abs=1e-14)
+
+
+CASES = [(0.05, 0.0, 0.0, 20.0), (0.0, 0.1, 0.5, 10.0), (-0.2, 0.03, -1.0, 30.0),
+         (0.001, -0.002, 0.2, 5.0), (0.3, 0.3, 0.0, 2.0), (1e-6, 0.0, 0.0, 20.0),
+         (0.5, -0.5, 3.0, 40.0), (-0.02, 0.0, 0.0, 0.5)]
+
+
+@pytest.mark.parametrize("pressure", ["parabolic", "uniform"])
+@pytest.mark.parametrize("case", ["I", "II"])
+@pytest.mark.parametrize("lumping", LUMPINGS)
+@pytest.mark.parametrize("carcass", ["flexible", "rigid"])
+def test_steady_state_equals_distributed(pressure, case, lumping, carcass):
+    p = lugre_fig6(case, pressure=pressure, c2x=0.002, c2y=0.002)
+    m = LumpedLuGre(p, carcass=carcass, lumping=lumping)
+    cases = CASES + ([(0.0, 0.0, 1.0, 20.0)] if lumping != "paper" else [])
+    for sx, sy, ph, V in cases:
+        u = from_slips(sx, sy, ph, V)
+        F = np.array(m.forces(m.steady_state(u), u), dtype=float)
+        ss = steady.lugre_steady(p, sx, sy, ph, Vr=V)
+        ref = np.array([ss.Fx, ss.Fy, ss.Mz], dtype=float)
+        big = np.abs(ref) > 1e-6 * np.max(np.abs(ref))
+        assert np.all(np.abs(F - ref)[big] <= 1e-6 * np.abs(ref)[big]), (sx, sy, ph, V, F, ref)
+
+
+def test_paper_lumping_is_singular_for_pure_spin():
+    m = LumpedLuGre(lugre_fig7(), lumping="paper")
+    with pytest.raises(np.linalg.LinAlgError):
+        m.steady_state(from_slips(0.0, 0.0, 1.0, 20.0))
+    # ... and from rest its lateral force never builds up, unlike the PDE's
+    lump = m.simulate(SlipInputs(phi=1.0, Vr=20.0), 0.6, 50)
+    dist = simulate_lugre(lugre_fig7(), SlipInputs(phi=1.0, Vr=20.0), 0.6, 50, keep="none")
+    assert np.max(np.abs(lump.Fy)) < 1e-9 and dist.Fy[-1] > 500
+
+
+def _battery():
+    a2 = 0.15
+    out = {
+        "step +sigma_x": SlipInputs(sigma_x=0.1, Vr=20.0),
+        "step -sigma_x": SlipInputs(sigma_x=-0.1, Vr=20.0),
+        "step +sigma_y": SlipInputs(sigma_y=0.05, Vr=20.0),
+        "step -sigma_y": SlipInputs(sigma_y=-0.14, Vr=20.0),
+        "combined": SlipInputs(sigma_x=-0.08, sigma_y=0.05, Vr=20.0),
+        "ramp": SlipInputs(sigma_x=lambda s: 0.2 * np.minimum(s / 0.3, 1.0), Vr=20.0),
+        "reversal": SlipInputs(sigma_x=lambda s: np.where(s < 0.3, 0.1, -0.1), Vr=20.0),
+        "varying V_r": SlipInputs(sigma_y=0.05, Vr=lambda s: 20.0 - 12.0 * s),
+    }
+    for lam in (0.1, 0.5, 1.0, 2.0, 5.0):
+        out[f"sine {lam:g} (2a)"] = SlipInputs(
+            sigma_y=lambda s, lam=lam: 0.05 * np.sin(2 * np.pi * s / (lam * a2)), Vr=20.0)
+    return out
+
+
+def _err(a, b):
+    return rel_err(a, b) if np.max(np.abs(b)) > 1.0 else 0.0
+
+
+@pytest.mark.parametrize("params", [lugre_fig7(), lugre_fig8()], ids=["fig7", "fig8"])
+def test_paper_cases_within_3_percent(params):
+    worst = 0.0
+    for sy in (0.05, 0.14):
+        for ph in (0.0, 0.07, -0.07):
+            inp = SlipInputs(sigma_y=sy, phi=ph, Vr=20.0)
+            d = simulate_lugre(params, inp, 0.9, 200, keep="none")
+            lm = LumpedLuGre(params).simulate(inp, 0.9, 200)
+            worst = max(worst, _err(lm.Fy, d.Fy))
+    print("worst Fy error on the Fig. 7/8 cases:", worst)
+    assert worst <= 0.03
+
+
+@pytest.mark.slow
+def test_battery_errors_and_lumping_comparison():
+    """The battery of transients: forces within 5 % of their peak except where the
+    lumping is known to break down (wavelengths below about one contact length)."""
+    p = lugre_fig7()
+    table = {}
+    for name, inp in _battery().items():
+        d = simulate_lugre(p, inp, 0.9, 100, keep="none")
+        for lumping in LUMPINGS:
+            lm = LumpedLuGre(p, lumping=lumping).simulate(inp, 0.9, 100)
+            table[name, lumping] = max(_err(lm.Fx, d.Fx), _err(lm.Fy, d.Fy))
+    for name in _battery():
+        print(f"{name:18s}", "  ".join(f"{lu}: {table[name, lu]:.3f}" for lu in LUMPINGS))
+    short = {"sine 0.1 (2a)", "sine 0.5 (2a)", "sine 1 (2a)"}
+    for (name, lumping), e in table.items():
+        if lumping == "matched" and name not in short:
+            assert e <= 0.05, (name, e)
+    # matched beats the paper's lumping everywhere except at wavelengths below a contact
+    # length, where its faster first-order response filters the input less.
+    for name in _battery():
+        if name not in short:
+            assert table[name, "matched"] < table[name, "paper"], name
+    assert table["sine 0.1 (2a)", "matched"] > table["sine 0.1 (2a)", "paper"]
+    assert table["step +sigma_y", "matched"] < 0.5 * table["step +sigma_y", "paper"]
+
+
+@pytest.mark.parametrize("case", ["I", "II"])
+def test_rigid_carcass_option_and_signs(case):
+    p = lugre_fig6(case)
+    for carcass in ("flexible", "rigid"):
+        m = LumpedLuGre(p, carcass=carcass)
+        brake = m.simulate(SlipInputs(sigma_x=-0.1, Vr=20.0), 0.3, 50)
+        lat = m.simulate(SlipInputs(sigma_y=-0.05, Vr=20.0), 0.3, 50)
+        assert np.all(brake.Fx[1:] < 0) and np.all(lat.Fy[1:] < 0) and lat.Mz[-1] > 0
+    rigid = LumpedLuGre(p, carcass="rigid").simulate(SlipInputs(sigma_y=0.05, Vr=20.0), 0.3, 50)
+    flex = LumpedLuGre(p).simulate(SlipInputs(sigma_y=0.05, Vr=20.0), 0.3, 50)
+    assert rigid.Fy[10] > flex.Fy[10]  # the carcass slows the response
+    assert np.all(rigid.delta == 0)
+
+
+def test_constructor_errors():
+    with pytest.raises(ValueError, match="lumping = 'best'"):
+        LumpedLuGre(lugre_fig6(), lumping="best")
+    with pytest.raises(ValueError, match="carcass = 'soft'"):
+        LumpedLuGre(lugre_fig6(), carcass="soft")
+    with pytest.raises(ValueError, match="both directions"):
+        LumpedLuGre(lugre_fig6("I", c1x=0.1))
+    with pytest.raises(ValueError, match="finite Cx and Cy"):
+        LumpedLuGre(lugre_fig6("II", Cx=math.inf))
+
+    class Tri:
+        def q(self, xi):
+            return 3000 / 0.075**2 * np.minimum(xi, 0.15 - xi)
+
+        def dq(self, xi):
+            return 3000 / 0.075**2 * np.where(xi < 0.075, 1.0, -1.0)
+
+    with pytest.raises(ValueError, match="uniform' and 'parabolic"):
+        LumpedLuGre(lugre_fig6(pressure=Tri()))
