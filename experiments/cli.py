@@ -31,6 +31,19 @@ def build_parser() -> argparse.ArgumentParser:
     pf.add_argument("--contact-lengths", type=float, default=8.0,
                     help="simulated distance in contact lengths 2a (default: %(default)s)")
 
+    tc = sub.add_parser("tyre-curves", help="steady Fx, Fy, Mz versus slip for every tyre model")
+    tc.add_argument("--out", default="results/tyre-curves", help="output folder")
+
+    ct = sub.add_parser("compare-tyres",
+                        help="transient battery, error table and frequency response vs the PDE tyre")
+    ct.add_argument("--out", default="results/compare-tyres", help="output folder")
+    ct.add_argument("--cells", type=_positive_int, default=100,
+                    help="cells of the distributed reference (default: %(default)s)")
+
+    bl = sub.add_parser("bench-lumped", help="benchmark: evaluation and simulation time of the lumped models")
+    bl.add_argument("--out", default="results/bench-lumped", help="output folder")
+    bl.add_argument("--repeat", type=_positive_int, default=15, help="timing repeats (median)")
+
     bd = sub.add_parser("bench-distributed",
                         help="benchmark: time, error and memory of the distributed solvers vs n_cells")
     bd.add_argument("--out", default="results/bench-distributed", help="output folder")
@@ -52,6 +65,24 @@ def main(argv: list[str] | None = None) -> int:
                                     contact_lengths=args.contact_lengths)
         print(f"[paper-figures] summary: {args.out}/summary.json")
         return 1 if summary["errors"] else 0
+    if args.command == "tyre-curves":
+        from . import tyre_comparison
+
+        tyre_comparison.run_curves(args.out)
+        print(f"[tyre-curves] wrote {args.out}/tyre_curves.png, .csv, .json")
+        return 0
+    if args.command == "compare-tyres":
+        from . import tyre_comparison
+
+        summary = tyre_comparison.run_compare(args.out, n_cells=args.cells)
+        print(f"[compare-tyres] wrote {args.out}/error_table.md, .csv, battery.png, "
+              "frequency_response.png")
+        return 1 if summary["errors"] else 0
+    if args.command == "bench-lumped":
+        from . import bench_lumped
+
+        bench_lumped.run(args.out, repeat=args.repeat)
+        return 0
     if args.command == "bench-distributed":
         from . import bench_distributed
 

@@ -36,6 +36,7 @@ class Case:
     params: object
     inputs: dict
     closed_form: bool = False  # overlay the closed-form solution (Figs. 2-3)
+    lumped: bool = False  # overlay the lumped model (Figs. 7-8)
 
 
 @dataclass(frozen=True)
@@ -96,7 +97,7 @@ def _transient_cases(prefix, params):
     for sy, ph in combos:
         out.append(Case(f"{prefix}_sy{sy:g}_phi{ph:+g}",
                         rf"$\sigma_y = {sy:g}$, $\varphi = {ph:+g}$ 1/m", "lugre", params,
-                        dict(sigma_y=sy, phi=ph, Vr=VR_FIG6)))
+                        dict(sigma_y=sy, phi=ph, Vr=VR_FIG6), lumped=True))
     return out
 
 
@@ -166,6 +167,10 @@ def _run_case(case, fig, n_cells, contact_lengths, summary, out):
     if case.closed_form:
         ref = analytic.brush_flexible(case.params, SlipInputs(**case.inputs), snaps,
                                       xi=np.linspace(0, 2 * a, 301))
+    if case.lumped:
+        from tyremodels.lumped import LumpedLuGre
+
+        ref = LumpedLuGre(case.params).simulate(SlipInputs(**case.inputs), s_end, n_cells)
     ss = _steady(case)
     steady_vals = {"Fx": float(ss.Fx), "Fy": float(ss.Fy), "Mz": float(ss.Mz)}
     # A steady value below these is a zero by symmetry (e.g. Mz without lateral force).
@@ -186,5 +191,10 @@ def _run_case(case, fig, n_cells, contact_lengths, summary, out):
         "reach95_contact_lengths": reach["95"],
         "reach99_contact_lengths": reach["99"],
     }
+    if case.lumped:
+        summary["cases"][case.key]["lumped_error_rel_peak"] = {
+            k: float(np.max(np.abs(getattr(ref, k) - getattr(sol, k)))
+                     / max(np.max(np.abs(getattr(sol, k))), 1e-12))
+            for k in ("Fx", "Fy", "Mz") if np.max(np.abs(getattr(sol, k))) > 1e-6}
     sol.to_dataframe().to_csv(out / f"{case.key}.csv", index=False)
     return case, sol, ref

@@ -84,16 +84,20 @@ def _transient_figure(fig, results, path):
     """Fy and Mz versus s / 2a for every case of the figure (distributed model)."""
     f, axes = plt.subplots(1, 2, figsize=(7.0, 2.8))
     cols = _colors(len(results))
-    for c, (case, sol, _ref) in zip(cols, results, strict=False):
+    for c, (case, sol, ref) in zip(cols, results, strict=False):
         a2 = 2 * case.params.a
-        axes[0].plot(sol.s / a2, sol.Fy, color=c, lw=1.0, label=case.label)
-        axes[1].plot(sol.s / a2, sol.Mz, color=c, lw=1.0)
+        axes[0].plot(sol.s / a2, sol.Fy, color=c, lw=1.2, label=case.label)
+        axes[1].plot(sol.s / a2, sol.Mz, color=c, lw=1.2)
+        if ref is not None:
+            axes[0].plot(ref.s / a2, ref.Fy, color=c, lw=1.0, ls="--")
+            axes[1].plot(ref.s / a2, ref.Mz, color=c, lw=1.0, ls="--")
     axes[0].set_ylabel(r"$F_y$ (N)")
     axes[1].set_ylabel(r"$M_z$ (N m)")
     for ax in axes:
         ax.set_xlabel(r"$\bar s = s / 2a$ (-)")
     axes[0].legend(loc="best")
-    f.suptitle(fig.title + " (distributed model)", fontsize=9)
+    lumped = any(r is not None for _, _, r in results)
+    f.suptitle(fig.title + (" (solid: distributed, dashed: lumped)" if lumped else ""), fontsize=9)
     f.tight_layout()
     f.savefig(path)
     plt.close(f)

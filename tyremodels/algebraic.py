@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backend import ops_for
+from .backend import as_floats, ops_for
 from .interface import IFZ, ITHETA, IVR, IVSX, IVSY
 from .params import BrushParams
 from .pressure import ParabolicPressure
@@ -49,6 +49,7 @@ class BrushSteadyTyre:
 
     def forces(self, x, u):
         ops = ops_for(x, u)
+        x, u = as_floats(ops, x, u)
         p = self.params
         Fz, th = u[IFZ], u[ITHETA]
         mu = p.mu * th

@@ -7,6 +7,8 @@ Python ``if`` on a state or input value (DESIGN.md, Sect. 3).
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
@@ -98,16 +100,47 @@ class _CasadiOps:
         return ca.SX.eye(n)
 
 
+class _ScalarOps(_NumpyOps):
+    """Plain Python floats: the fast path for one evaluation of a small model."""
+
+    name = "scalar"
+    exp = staticmethod(math.exp)
+    expm1 = staticmethod(math.expm1)
+    sqrt = staticmethod(math.sqrt)
+    sin = staticmethod(math.sin)
+    cos = staticmethod(math.cos)
+    atan = staticmethod(math.atan)
+    fabs = staticmethod(abs)
+    fmax = staticmethod(max)
+    fmin = staticmethod(min)
+    tanh = staticmethod(math.tanh)
+
+    @staticmethod
+    def if_else(cond, a, b):
+        return a if cond else b
+
+
 NP = _NumpyOps()
 CA = _CasadiOps()
+PY = _ScalarOps()
 
 
 def ops_for(*values):
-    """CA if any value is a CasADi symbol or matrix, NP otherwise."""
+    """CA if any value is a CasADi symbol or matrix; PY for 1-D numeric vectors (one
+    evaluation, done in Python floats); NP otherwise (batched arrays)."""
     for v in values:
         if isinstance(v, (ca.SX, ca.MX, ca.DM)):
             return CA
+    if all(np.ndim(v) <= 1 for v in values):
+        return PY
     return NP
+
+
+def as_floats(ops, *vectors):
+    """Vectors as lists of Python floats for the PY path (unchanged otherwise)."""
+    if ops is PY:
+        return tuple([float(v) for v in vec] for vec in vectors)
+    return vectors
 
 
 def expm_taylor(M, ops, squarings: int = 12, order: int = 10):

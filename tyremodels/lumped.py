@@ -40,14 +40,14 @@ import math
 
 import numpy as np
 
-from .backend import NP, ops_for
+from .backend import NP, as_floats, ops_for
 from .interface import IFZ, IPSI, ITHETA, IVR, IVSX, IVSY, from_slips, zoh_matrices
 from .params import LuGreParams
 from .pressure import ParabolicPressure, UniformPressure
 from .solution import TyreSolution
 
-_SERIES_TERMS = 28
-_SWITCH = 2.0
+_SERIES_TERMS = 18
+_SWITCH = 1.5  # series below (truncation < 1e-14), closed form above (cancellation < 1e-13)
 
 
 def _series_coeffs(n: int, shift: int):
@@ -55,7 +55,7 @@ def _series_coeffs(n: int, shift: int):
     return [(-1.0) ** k / (math.factorial(k + 1 + shift) * (n + k + 1)) for k in range(_SERIES_TERMS)]
 
 
-_QC = {n: _series_coeffs(n, 0) for n in range(1, 8)}
+_QC = {n: _series_coeffs(n, 0) for n in range(1, 9)}
 _RC = {n: _series_coeffs(n, 1) for n in range(1, 9)}
 
 
@@ -105,22 +105,51 @@ def _psi(x, ops):
     return ops.if_else(x < 0.1, series, (1.0 - _phi1(xc, ops)) / xc)
 
 
+class ShapeTable:
+    """Q_n and R_n at one x = lambda L, computed once and shared by all profiles of a
+    direction (the closed forms reuse each other: R_n = (1/n - Q_{n-1}) / x)."""
+
+    def __init__(self, x, n_max: int, ops=NP):
+        xs = ops.fmin(x, _SWITCH)
+        xc = ops.fmax(x, _SWITCH)
+        ex = ops.exp(-xc)
+        # gamma_m(xc) = m! / xc^(m+1) (1 - e^-xc sum_k<=m xc^k / k!)
+        gam = []
+        s, term = 0.0, 1.0
+        for m in range(n_max + 1):
+            if m:
+                term = term * xc / m
+            s = s + term
+            gam.append(math.factorial(m) / xc ** (m + 1) * (1.0 - ex * s))
+        small = x < _SWITCH
+        self.Q = {}
+        Qc = {}
+        for n in range(1, n_max + 1):
+            Qc[n] = (1.0 / n - gam[n - 1]) / xc
+            self.Q[n] = ops.if_else(small, _poly(_QC[n], xs), Qc[n])
+        self.R = {}
+        for n in range(2, n_max + 1):
+            self.R[n] = ops.if_else(small, _poly(_RC[n], xs), (1.0 / n - Qc[n - 1]) / xc)
+        self.phi1 = _phi1(x, ops)
+        self.psi = _psi(x, ops)
+
+
 class SteadyProfile:
     """Closed-form weighted integrals of the steady LuGre profile
     ``z(xi) = A E1(xi) + B (a E1(xi) - G2(xi))`` (Eq. 14 with d/ds = 0; A = sigma,
     B = phi), for a polynomial pressure ``q = F_z / L p(xi / L)``, L = 2a.
 
     ``E1 = int_0^xi exp(-lambda (xi - t)) dt``, ``G2 = int_0^xi exp(-lambda (xi - t)) t dt``.
+    ``lam`` may be a precomputed :class:`ShapeTable` of x = lambda L.
     """
 
     def __init__(self, a: float, p_coeffs, lam, A, B, ops=NP):
         self.a, self.L, self.p = a, 2 * a, list(p_coeffs)
-        x = lam * self.L
-        self._Q = {n: shape_Q(n, x, ops) for n in range(1, len(self.p) + 4)}
-        self._R = {n: shape_R(n, x, ops) for n in range(2, len(self.p) + 5)}
+        table = lam if isinstance(lam, ShapeTable) else ShapeTable(lam * 2 * a, len(self.p) + 4, ops)
+        self._Q, self._R = table.Q, table.R
         self.A, self.B = A, B
         L = self.L
-        self.z_end = (A + B * a) * L * _phi1(x, ops) - B * L * L * _psi(x, ops)
+        self.z_end = (A + B * a) * L * table.phi1 - B * L * L * table.psi
 
     def zint(self, m: int):
         """int_0^1 z(L t) t^m dt (m)."""
@@ -246,6 +275,7 @@ class LumpedLuGre:
     def _evaluate(self, x, u, ops):
         p = self.params
         a = p.a
+        x, u = as_floats(ops, x, u)
         Vr, Vsx, Vsy, psi, Fz, th = (u[i] for i in (IVR, IVSX, IVSY, IPSI, IFZ, ITHETA))
         eps = 1e-9
         v_mu = ops.sqrt(Vsx * Vsx + Vsy * Vsy + eps * eps) - eps  # = V_r |sigma| (Eq. 14)
@@ -257,13 +287,16 @@ class LumpedLuGre:
         Veff = ops.fmax(Vr, self.v_floor)
         lam_x, lam_y = nu_x / Veff, nu_y / Veff
         pc = self.p_coeffs
-        unit_x = SteadyProfile(a, pc, lam_x, 1.0, 0.0, ops)
-        unit_y = SteadyProfile(a, pc, lam_y, 1.0, 0.0, ops)
+        n_max = len(pc) + 4
+        tab_x = ShapeTable(lam_x * 2 * a, n_max, ops)
+        tab_y = tab_x if p.c0x == p.c0y else ShapeTable(lam_y * 2 * a, n_max, ops)
+        unit_x = SteadyProfile(a, pc, tab_x, 1.0, 0.0, ops)
+        unit_y = SteadyProfile(a, pc, tab_y, 1.0, 0.0, ops)
         kap0_x = unit_x.boundary / unit_x.zhat
         kap0_y = unit_y.boundary / unit_y.zhat
         kap0_yx = unit_y.boundary_yx / unit_y.zyx
         sig_x, sig_y, phi = -Vsx / Veff, -Vsy / Veff, psi / Veff
-        prof_y = SteadyProfile(a, pc, lam_y, sig_y, phi, ops)
+        prof_y = SteadyProfile(a, pc, tab_y, sig_y, phi, ops)
         zss_x = sig_x * unit_x.zhat
         zss_y = prof_y.zhat
         zyx_ss = prof_y.zyx

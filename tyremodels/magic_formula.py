@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ._validate import require_finite, require_positive
-from .backend import ops_for
+from .backend import as_floats, ops_for
 from .interface import IFZ, ITHETA, IVR, IVSX, IVSY
 
 #: Typical coefficients (B, C, D = peak friction, E) per road surface, from the MathWorks
@@ -151,6 +151,7 @@ class MagicFormulaTyre:
     def rhs(self, x, u):
         """Single-contact-point relaxation (Pacejka 2012, Eq. 7.11 form)."""
         ops = ops_for(x, u)
+        x, u = as_floats(ops, x, u)
         p = self.params
         Vcx = ops.fabs(u[IVR] + u[IVSX])
         return ops.vertcat((-u[IVSX] - Vcx * x[0]) / p.relax_x,
@@ -165,6 +166,7 @@ class MagicFormulaTyre:
     def forces(self, x, u):
         """(Fx, Fy, Mz) in N, N, N m."""
         ops = ops_for(x, u)
+        x, u = as_floats(ops, x, u)
         p = self.params
         k, al = self.slips(x, u, ops)
         Fz, th = u[IFZ], u[ITHETA]
@@ -178,30 +180,48 @@ class MagicFormulaTyre:
         return Fx, Fy, -t * Fy
 
 
-def mf_matching(steady_curve_x, steady_curve_y, sigma, **extra) -> MagicFormulaParams:
-    """Fit B, C, E, mu per direction to steady force curves (N) over practical slip
-    ``sigma`` (>= 0) by least squares, D from the peak.  Used to give the baseline the
-    same steady characteristic as a physical model."""
+def mf_matching(steady_curve_x, steady_curve_y, sigma, mz_curve=None, **extra) -> MagicFormulaParams:
+    """Fit the Magic Formula to steady force curves (N) over practical slip ``sigma``
+    (>= 0, first point 0): D from the peak, B from the initial slope (so BCD is the
+    model's slip stiffness), C and E by least squares; with ``mz_curve`` (N m) the trail
+    parameters from Mz = -t Fy.  Used to give the baseline the same steady
+    characteristic as a physical model."""
     from scipy.optimize import least_squares
 
     sigma = np.asarray(sigma, dtype=float)
     Fz = extra.pop("Fz", 3000.0)
     out = {}
+    Fy_fit = None
     for axis, curve in (("x", steady_curve_x), ("y", steady_curve_y)):
         curve = np.asarray(curve, dtype=float)
         D = float(np.max(np.abs(curve)))
-        slope = (curve[1] - curve[0]) / (sigma[1] - sigma[0])
+        K = (curve[1] - curve[0]) / (sigma[1] - sigma[0])
 
-        def resid(v, curve=curve, D=D):
-            B, C, E = v
-            return pure_slip(sigma, B, C, D, E) - curve
+        def resid(v, curve=curve, D=D, K=K):
+            C, E = v
+            return pure_slip(sigma, K / (C * D), C, D, E) - curve
 
-        C0 = 1.6
-        fit = least_squares(resid, x0=[slope / (C0 * D), C0, 0.5],
-                            bounds=([1e-3, 1.0, -5.0], [1e3, 2.5, 1.0]))
-        out[f"B{axis}"], out[f"C{axis}"], out[f"E{axis}"] = (float(v) for v in fit.x)
+        fit = least_squares(resid, x0=[1.6, 0.5], bounds=([1.0, -5.0], [2.5, 1.0]))
+        C, E = (float(v) for v in fit.x)
+        out[f"B{axis}"], out[f"C{axis}"], out[f"E{axis}"] = K / (C * D), C, E
         out[f"mu_{axis}"] = D / Fz
+        if axis == "y":
+            Fy_fit = curve
     mu = 0.5 * (out.pop("mu_x") + out.pop("mu_y"))
+    if mz_curve is not None:
+        mz = np.asarray(mz_curve, dtype=float)
+        m = np.abs(Fy_fit) > 1e-6 * np.max(np.abs(Fy_fit))
+        t_data = -mz[m] / Fy_fit[m]
+
+        def resid_t(v):
+            t0, Bt, Ct = v
+            return t0 * np.cos(Ct * np.arctan(Bt * sigma[m])) - t_data
+
+        fit = least_squares(resid_t, x0=[float(t_data[0]), 10.0, 1.0],
+                            bounds=([0.0, 1e-3, 0.1], [1.0, 1e3, 3.0]))
+        extra.setdefault("trail", float(fit.x[0]))
+        extra.setdefault("Bt", float(fit.x[1]))
+        extra.setdefault("Ct", float(fit.x[2]))
     return MagicFormulaParams(mu=mu, Fz0=Fz, **out, **extra)
 
 

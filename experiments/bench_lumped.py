@@ -1,0 +1,129 @@
+"""Benchmark of the time-domain tyre models (``testbench bench-lumped``).
+
+Reports medians (one core where the OS allows pinning) of
+
+* one ``rhs`` + ``forces`` evaluation: NumPy, a compiled CasADi Function called from
+  Python, and the same Function inside a CasADi ``map`` (the cost without Python call
+  overhead, which is what an MPC or EKF built in CasADi pays);
+* simulating 1 s at 1 kHz with time-varying inputs: exact ZOH steps with NumPy/SciPy,
+  a Python loop over the compiled CasADi step, and one ``mapaccum`` call of it.
+
+Each timing is also given relative to a baseline in the same process (a 6x6 NumPy
+matrix product), so numbers from different machines can be compared.  Targets
+(issue 3): 1 s at 1 kHz in at most 20 ms with a lumped model; a CasADi evaluation of the
+lumped right-hand side in at most 5 microseconds.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from tyremodels.interface import casadi_functions, contact_inputs, zoh_step
+from tyremodels.lumped import LumpedLuGre
+from tyremodels.magic_formula import MagicFormulaTyre, mf_road
+from tyremodels.params import lugre_fig7, lugre_fig8
+
+from .bench_distributed import _pin_one_core
+
+DT = 1e-3
+N_STEPS = 1000
+
+
+def _median(fn, repeat, inner=1):
+    fn()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        ts.append((time.perf_counter() - t0) / inner)
+    return float(np.median(ts))
+
+
+def _inputs(n):
+    t = DT * np.arange(n)
+    return np.stack([20.0 - 10.0 * t, 1.0 + 0.5 * np.sin(8 * t), 0.5 * np.sin(5 * t),
+                     0.2 * np.sin(3 * t), 3000.0 + 100 * np.sin(2 * t), np.ones(n)])
+
+
+def run(out, repeat: int = 15, log=print) -> dict:
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    pin = _pin_one_core()
+    A6 = np.random.default_rng(0).normal(size=(6, 6))
+    base = _median(lambda: A6 @ A6, repeat, inner=1000)
+    log(f"[bench-lumped] {pin}; baseline 6x6 matmul {1e6 * base:.2f} us")
+    models = {"lumped Case I (Fig. 7)": LumpedLuGre(lugre_fig7()),
+              "lumped Case II (Fig. 8)": LumpedLuGre(lugre_fig8()),
+              "Magic Formula + relaxation": MagicFormulaTyre(mf_road("dry"))}
+    U = _inputs(N_STEPS)
+    rows = []
+    for name, model in models.items():
+        n = len(model.state_names)
+        x0 = np.full(n, 1e-4)
+        u0 = contact_inputs(20.0, 1.0, 0.5, 0.2, 3000.0)
+        f = casadi_functions(model, dt=DT)
+        x_s, u_s = ca.SX.sym("x", n), ca.SX.sym("u", 6)
+        both = ca.Function("rhs_forces", [x_s, u_s],
+                           [model.rhs(x_s, u_s), ca.vertcat(*model.forces(x_s, u_s))])
+        t_np = _median(lambda: (model.rhs(x0, u0), model.forces(x0, u0)), repeat, inner=200)
+        t_call = _median(lambda: both(x0, u0), repeat, inner=2000)
+        mapped = both.map(1000)
+        X0 = np.tile(x0[:, None], (1, 1000))
+        U0 = np.tile(u0[:, None], (1, 1000))
+        t_map = _median(lambda: mapped(X0, U0), repeat) / 1000
+
+        def sim_numpy():
+            x = x0.copy()
+            for k in range(N_STEPS):
+                x = zoh_step(model, x, U[:, k], DT)
+            return x
+
+        step = f["step"]
+
+        def sim_loop():
+            x = x0
+            for k in range(N_STEPS):
+                x = step(x, U[:, k])
+            return x
+
+        accum = step.mapaccum("sim", N_STEPS)
+        t_sim_np = _median(sim_numpy, max(3, repeat // 5))
+        t_sim_loop = _median(sim_loop, max(3, repeat // 3))
+        t_sim_acc = _median(lambda: accum(x0, U), repeat)
+        Xacc = np.asarray(accum(x0, U))
+        agree = float(np.max(np.abs(Xacc[:, -1] - sim_numpy()) / (np.abs(sim_numpy()) + 1e-12)))
+        row = dict(model=name, states=n, rhs_forces_numpy_us=1e6 * t_np,
+                   rhs_forces_casadi_call_us=1e6 * t_call, rhs_forces_casadi_eval_us=1e6 * t_map,
+                   sim_1s_1kHz_numpy_ms=1e3 * t_sim_np, sim_1s_1kHz_casadi_loop_ms=1e3 * t_sim_loop,
+                   sim_1s_1kHz_casadi_mapaccum_ms=1e3 * t_sim_acc,
+                   eval_over_baseline=t_map / base, sim_over_baseline=t_sim_acc / base,
+                   casadi_vs_numpy_final_state_rel=agree)
+        rows.append(row)
+        log(f"[bench-lumped] {name}: rhs+forces NumPy {row['rhs_forces_numpy_us']:.1f} us, "
+            f"CasADi call {row['rhs_forces_casadi_call_us']:.1f} us, CasADi eval "
+            f"{row['rhs_forces_casadi_eval_us']:.2f} us; 1 s at 1 kHz: NumPy "
+            f"{row['sim_1s_1kHz_numpy_ms']:.0f} ms, CasADi loop {row['sim_1s_1kHz_casadi_loop_ms']:.1f} ms, "
+            f"mapaccum {row['sim_1s_1kHz_casadi_mapaccum_ms']:.1f} ms")
+    lumped = [r for r in rows if r["model"].startswith("lumped")]
+    summary = {
+        "pinning": pin, "baseline_matmul6_us": 1e6 * base, "rows": rows,
+        "targets": {
+            "sim_1s_1kHz_ms": {"limit": 20.0,
+                               "best": min(r["sim_1s_1kHz_casadi_mapaccum_ms"] for r in lumped)},
+            "casadi_rhs_eval_us": {"limit": 5.0,
+                                   "worst": max(r["rhs_forces_casadi_eval_us"] for r in lumped)},
+        },
+    }
+    for k, v in summary["targets"].items():
+        val = v.get("best", v.get("worst"))
+        v["met"] = bool(val <= v["limit"])
+        log(f"[bench-lumped] target {k}: {val:.2f} (limit {v['limit']}) -> "
+            f"{'met' if v['met'] else 'MISSED'}")
+    (out / "bench_lumped.json").write_text(json.dumps(summary, indent=2))
+    return summary

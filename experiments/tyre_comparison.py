@@ -1,0 +1,301 @@
+"""Tyre-model comparison: steady curves, the transient battery and frequency responses.
+
+``testbench tyre-curves``  - steady Fx, Fy, Mz versus slip for every model.
+``testbench compare-tyres`` - the transient battery against the distributed LuGre-brush
+reference (error table as CSV and Markdown) and the small-amplitude frequency response
+of Fy / sigma_y versus path wavelength.
+
+The Magic Formula baseline is fitted to the LuGre steady characteristic (so the
+comparison isolates the transient modelling) and gets the enhanced relaxation lengths of
+Eq. (38) computed from its own slip stiffness and the carcass stiffness.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from tyremodels import SlipInputs, steady
+from tyremodels.algebraic import BrushSteadyTyre
+from tyremodels.distributed import simulate_lugre
+from tyremodels.interface import from_slips, simulate_time
+from tyremodels.lumped import LUMPINGS, LumpedLuGre
+from tyremodels.magic_formula import MagicFormulaTyre, mf_matching, relaxation_lengths_eq38
+from tyremodels.params import VR_FIG6, brush_fig4, lugre_fig7
+
+A2 = 0.15  # contact length of the presets (m)
+
+
+def battery() -> dict[str, SlipInputs]:
+    """The transient test battery (travelled-distance inputs, V_r = 20 m/s)."""
+    out = {
+        "step +sigma_x": SlipInputs(sigma_x=0.1, Vr=VR_FIG6),
+        "step -sigma_x": SlipInputs(sigma_x=-0.1, Vr=VR_FIG6),
+        "step +sigma_y": SlipInputs(sigma_y=0.05, Vr=VR_FIG6),
+        "step -sigma_y": SlipInputs(sigma_y=-0.14, Vr=VR_FIG6),
+        "combined": SlipInputs(sigma_x=-0.08, sigma_y=0.05, Vr=VR_FIG6),
+        "spin 0.5 1/m + sigma_y": SlipInputs(sigma_y=0.05, phi=0.5, Vr=VR_FIG6),
+        "pure spin 1 1/m": SlipInputs(phi=1.0, Vr=VR_FIG6),
+        "ramp": SlipInputs(sigma_x=lambda s: 0.2 * np.minimum(s / 0.3, 1.0), Vr=VR_FIG6),
+        "reversal": SlipInputs(sigma_x=lambda s: np.where(s < 0.3, 0.1, -0.1), Vr=VR_FIG6),
+        "varying V_r": SlipInputs(sigma_y=0.05, Vr=lambda s: VR_FIG6 - 12.0 * s),
+    }
+    for lam in (0.1, 0.5, 1.0, 2.0, 5.0):
+        out[f"sine {lam:g} (2a)"] = SlipInputs(
+            sigma_y=lambda s, lam=lam: 0.05 * np.sin(2 * np.pi * s / (lam * A2)), Vr=VR_FIG6)
+    return out
+
+
+def reference_params():
+    return lugre_fig7()
+
+
+def fitted_magic_formula(params=None):
+    """MF fitted to the LuGre steady curve at V_r = 20 m/s, relaxation from Eq. (38)."""
+    p = params or reference_params()
+    kap = np.linspace(0.0, 0.5, 101)
+    sig = kap / (1 + kap)  # theoretical slip of practical slip kappa (braking sign aside)
+    fx = steady.lugre_steady(p, sig, 0.0, 0.0, Vr=VR_FIG6).Fx
+    cy = steady.lugre_steady(p, 0.0, kap, 0.0, Vr=VR_FIG6)
+    base = mf_matching(fx, cy.Fy, kap, mz_curve=cy.Mz, Fz=p.Fz)
+    Csx, Csy = base.slip_stiffness()
+    lx, ly = relaxation_lengths_eq38(p.a, Csx, Csy, p.Cx, p.Cy)
+    return base.with_(relax_x=lx, relax_y=ly)
+
+
+def comparison_models(params=None) -> dict:
+    p = params or reference_params()
+    models = {f"lumped ({lu})": LumpedLuGre(p, lumping=lu) for lu in LUMPINGS}
+    models["Magic Formula + relaxation"] = MagicFormulaTyre(fitted_magic_formula(p))
+    return models
+
+
+def _simulate_s(model, inputs: SlipInputs, s_end: float, n_cells: int):
+    """Any interface model on the travelled-distance grid of the PDE solver."""
+    if isinstance(model, LumpedLuGre):
+        sol = model.simulate(inputs, s_end, n_cells)
+        return sol.s, np.stack([sol.Fx, sol.Fy, sol.Mz], axis=1)
+    h = A2 / n_cells
+    n = int(np.ceil(s_end / h - 1e-9))
+    s = h * np.arange(n + 1)
+    v = inputs.evaluate(s)
+    # map distance to time for this input (V_r may vary): t = int ds / V_r
+    t = np.concatenate([[0.0], np.cumsum(h / (0.5 * (v["Vr"][1:] + v["Vr"][:-1])))])
+
+    def u_of_t(tt):
+        ss = np.interp(tt, t, s)
+        w = inputs.evaluate(np.array([ss]))
+        return from_slips(w["sigma_x"][0], w["sigma_y"][0], w["phi"][0], w["Vr"][0],
+                          reference_params().Fz)
+
+    dt = t[1] - t[0]
+    tt, _, F = simulate_time(model, u_of_t, t[-1], dt)
+    return np.interp(tt, t, s), F
+
+
+def _rel(a, b):
+    peak = np.max(np.abs(b))
+    return float(np.max(np.abs(a - b)) / peak) if peak > 1e-6 else None
+
+
+def run_compare(out, n_cells: int = 100, s_end: float = 0.9, log=print) -> dict:
+    from .plotting import STYLE, plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    p = reference_params()
+    models = comparison_models(p)
+    rows, errors = [], {}
+    curves = {}
+    for name, inp in battery().items():
+        try:
+            ref = simulate_lugre(p, inp, s_end, n_cells, keep="none")
+            refF = np.stack([ref.Fx, ref.Fy, ref.Mz], axis=1)
+            curves[name] = {"distributed": (ref.s, refF)}
+            for mname, model in models.items():
+                s, F = _simulate_s(model, inp, s_end, n_cells)
+                Fi = np.stack([np.interp(ref.s, s, F[:, j]) for j in range(3)], axis=1)
+                curves[name][mname] = (ref.s, Fi)
+                rows.append(dict(case=name, model=mname, err_Fx=_rel(Fi[:, 0], refF[:, 0]),
+                                 err_Fy=_rel(Fi[:, 1], refF[:, 1]), err_Mz=_rel(Fi[:, 2], refF[:, 2])))
+            log(f"[compare-tyres] {name}: done")
+        except Exception as exc:  # keep finished cases
+            errors[name] = f"{type(exc).__name__}: {exc}"
+            log(f"[compare-tyres] {name} FAILED: {exc}")
+    _write_table(rows, out)
+    fr = frequency_response(p, models, log=log)
+    (out / "frequency_response.json").write_text(json.dumps(fr, indent=2))
+    with plt.rc_context(STYLE):
+        _plot_battery(curves, out / "battery.png", plt)
+        _plot_frequency(fr, out / "frequency_response.png", plt)
+    summary = {"rows": rows, "errors": errors, "n_cells": n_cells,
+               "magic_formula": fitted_magic_formula(p).__dict__}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=float))
+    return summary
+
+
+def _write_table(rows, out: Path):
+    import csv
+
+    with open(out / "error_table.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["case", "model", "err_Fx", "err_Fy", "err_Mz"])
+        w.writeheader()
+        w.writerows(rows)
+    models = list(dict.fromkeys(r["model"] for r in rows))
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    lines = ["# Largest error relative to the peak of the distributed response",
+             "", "Force = max over Fx, Fy of the force components present; Mz separately.", "",
+             "| case | " + " | ".join(f"{m} force" for m in models) + " | "
+             + " | ".join(f"{m} Mz" for m in models) + " |",
+             "|---" * (1 + 2 * len(models)) + "|"]
+
+    def fmt(v):
+        return "-" if v is None else f"{100 * v:.1f} %"
+
+    for c in cases:
+        byc = {r["model"]: r for r in rows if r["case"] == c}
+        force = [max([v for v in (byc[m]["err_Fx"], byc[m]["err_Fy"]) if v is not None], default=None)
+                 for m in models]
+        mz = [byc[m]["err_Mz"] for m in models]
+        lines.append(f"| {c} | " + " | ".join(fmt(v) for v in force) + " | "
+                     + " | ".join(fmt(v) for v in mz) + " |")
+    (out / "error_table.md").write_text("\n".join(lines) + "\n")
+
+
+def frequency_response(params, models, wavelengths=None, amplitude=0.002, n_cells=60, log=print):
+    """Gain |Fy| / |sigma_y| (N) and phase (deg) of small sinusoidal lateral slip versus
+    path wavelength (in contact lengths), from the fundamental of the last period."""
+    if wavelengths is None:
+        wavelengths = np.geomspace(0.25, 20.0, 12)
+    res = {"wavelength_contact_lengths": [float(w) for w in wavelengths], "models": {}}
+    names = ["distributed", *models]
+    for name in names:
+        gains, phases = [], []
+        for wl in wavelengths:
+            L = wl * A2
+            periods = max(4, int(np.ceil(6 * 0.2 / L)) + 2)  # let the carcass transient decay
+            s_end = periods * L
+            inp = SlipInputs(sigma_y=lambda s, L=L: amplitude * np.sin(2 * np.pi * s / L), Vr=VR_FIG6)
+            if name == "distributed":
+                sol = simulate_lugre(params, inp, s_end, n_cells, keep="none")
+                s, Fy = sol.s, sol.Fy
+            else:
+                s, F = _simulate_s(models[name], inp, s_end, n_cells)
+                Fy = F[:, 1]
+            m = s >= s_end - L
+            ph = 2 * np.pi * s[m] / L
+            c = np.trapezoid(Fy[m] * np.exp(-1j * ph), s[m]) * 2 / L
+            gains.append(float(abs(c) / amplitude))
+            phases.append(float(np.degrees(np.angle(c * 1j))))  # relative to sin input
+        res["models"][name] = {"gain_N": gains, "phase_deg": phases}
+        log(f"[compare-tyres] frequency response: {name}")
+    return res
+
+
+def _plot_battery(curves, path, plt):
+    names = list(curves)
+    ncol = 3
+    nrow = int(np.ceil(len(names) / ncol))
+    f, axes = plt.subplots(nrow, ncol, figsize=(10, 2.2 * nrow), squeeze=False)
+    for ax, name in zip(axes.flat, names, strict=False):
+        ref_s, ref = curves[name]["distributed"]
+        j = 0 if np.max(np.abs(ref[:, 0])) > np.max(np.abs(ref[:, 1])) else 1
+        for mname, (s, F) in curves[name].items():
+            style = dict(color="k", lw=1.6) if mname == "distributed" else dict(lw=0.9, ls="--")
+            ax.plot(s / A2, F[:, j], label=mname, **style)
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel(r"$s / 2a$ (-)")
+        ax.set_ylabel(("$F_x$" if j == 0 else "$F_y$") + " (N)")
+    for ax in axes.flat[len(names):]:
+        ax.set_visible(False)
+    h, lab = axes.flat[0].get_legend_handles_labels()
+    f.legend(h, lab, loc="lower center", ncol=len(lab), frameon=False, bbox_to_anchor=(0.5, -0.02))
+    f.tight_layout()
+    f.savefig(path)
+    plt.close(f)
+
+
+def _plot_frequency(fr, path, plt):
+    wl = np.array(fr["wavelength_contact_lengths"])
+    f, (a1, a2) = plt.subplots(1, 2, figsize=(7, 2.8))
+    for name, d in fr["models"].items():
+        style = dict(color="k", lw=1.6) if name == "distributed" else dict(lw=0.9, ls="--", marker=".")
+        a1.semilogx(wl, d["gain_N"], label=name, **style)
+        a2.semilogx(wl, d["phase_deg"], **style)
+    a1.set_xlabel("path wavelength / 2a (-)")
+    a2.set_xlabel("path wavelength / 2a (-)")
+    a1.set_ylabel(r"gain $|F_y| / |\sigma_y|$ (N)")
+    a2.set_ylabel("phase (deg)")
+    a1.legend(fontsize=6)
+    f.tight_layout()
+    f.savefig(path)
+    plt.close(f)
+
+
+def run_curves(out, log=print) -> dict:
+    """Steady Fx(sigma_x), Fy(sigma_y), Mz(sigma_y) of every model on shared axes."""
+    from .plotting import STYLE, plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    p = reference_params()
+    bp = brush_fig4()
+    sig = np.linspace(-0.5, 0.5, 201)
+    data = {"sigma": sig.tolist(), "models": {}}
+    z = np.zeros_like(sig)
+    data["models"]["distributed LuGre (steady)"] = _curve(
+        steady.lugre_steady(p, sig, z, z, Vr=VR_FIG6), steady.lugre_steady(p, z, sig, z, Vr=VR_FIG6))
+    data["models"]["distributed brush, limited friction (steady)"] = _curve(
+        steady.brush_steady(bp, sig, z), steady.brush_steady(bp, z, sig))
+    tyres = dict(comparison_models(p))
+    tyres["brush algebraic"] = BrushSteadyTyre(bp)
+    for name, model in tyres.items():
+        Fx, Fy, Mz = [], [], []
+        for s_ in sig:
+            ux = from_slips(s_, 0.0, 0.0, VR_FIG6, p.Fz)
+            uy = from_slips(0.0, s_, 0.0, VR_FIG6, p.Fz)
+            Fx.append(float(_steady_forces(model, ux)[0]))
+            fy = _steady_forces(model, uy)
+            Fy.append(float(fy[1]))
+            Mz.append(float(fy[2]))
+        data["models"][name] = {"Fx": Fx, "Fy": Fy, "Mz": Mz}
+        log(f"[tyre-curves] {name}")
+    (out / "tyre_curves.json").write_text(json.dumps(data, indent=2))
+    import csv
+
+    with open(out / "tyre_curves.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["model", "sigma", "Fx_N", "Fy_N", "Mz_Nm"])
+        for name, d in data["models"].items():
+            for i, s_ in enumerate(sig):
+                w.writerow([name, s_, d["Fx"][i], d["Fy"][i], d["Mz"][i]])
+    with plt.rc_context(STYLE):
+        f, axes = plt.subplots(1, 3, figsize=(10, 3))
+        for name, d in data["models"].items():
+            for ax, key in zip(axes, ("Fx", "Fy", "Mz"), strict=True):
+                ax.plot(sig, d[key], label=name, lw=1.0)
+        for ax, lab in zip(axes, (r"$F_x$ (N) vs $\sigma_x$", r"$F_y$ (N) vs $\sigma_y$",
+                                  r"$M_z$ (N m) vs $\sigma_y$"), strict=True):
+            ax.set_title(lab, fontsize=9)
+            ax.set_xlabel(r"theoretical slip $\sigma = -V_s / V_r$ (-)")
+        h, lab = axes[0].get_legend_handles_labels()
+        f.legend(h, lab, loc="lower center", ncol=3, frameon=False, bbox_to_anchor=(0.5, -0.12))
+        f.tight_layout()
+        f.savefig(out / "tyre_curves.png")
+        plt.close(f)
+    return data
+
+
+def _curve(cx, cy):
+    return {"Fx": np.asarray(cx.Fx).tolist(), "Fy": np.asarray(cy.Fy).tolist(),
+            "Mz": np.asarray(cy.Mz).tolist()}
+
+
+def _steady_forces(model, u):
+    if isinstance(model, LumpedLuGre):
+        return model.forces(model.steady_state(u), u)
+    if isinstance(model, MagicFormulaTyre):
+        return MagicFormulaTyre(model.params, relaxation=False).forces(np.zeros(0), u)
+    return model.forces(model.initial_state(), u)
