@@ -64,46 +64,7 @@ def run(out, repeat: int = 15, log=print) -> dict:
     U = _inputs(N_STEPS)
     rows = []
     for name, model in models.items():
-        n = len(model.state_names)
-        x0 = np.full(n, 1e-4)
-        u0 = contact_inputs(20.0, 1.0, 0.5, 0.2, 3000.0)
-        f = casadi_functions(model, dt=DT)
-        x_s, u_s = ca.SX.sym("x", n), ca.SX.sym("u", 6)
-        both = ca.Function("rhs_forces", [x_s, u_s],
-                           [model.rhs(x_s, u_s), ca.vertcat(*model.forces(x_s, u_s))])
-        t_np = _median(lambda: (model.rhs(x0, u0), model.forces(x0, u0)), repeat, inner=200)
-        t_call = _median(lambda: both(x0, u0), repeat, inner=2000)
-        mapped = both.map(1000)
-        X0 = np.tile(x0[:, None], (1, 1000))
-        U0 = np.tile(u0[:, None], (1, 1000))
-        t_map = _median(lambda: mapped(X0, U0), repeat) / 1000
-
-        def sim_numpy():
-            x = x0.copy()
-            for k in range(N_STEPS):
-                x = zoh_step(model, x, U[:, k], DT)
-            return x
-
-        step = f["step"]
-
-        def sim_loop():
-            x = x0
-            for k in range(N_STEPS):
-                x = step(x, U[:, k])
-            return x
-
-        accum = step.mapaccum("sim", N_STEPS)
-        t_sim_np = _median(sim_numpy, max(3, repeat // 5))
-        t_sim_loop = _median(sim_loop, max(3, repeat // 3))
-        t_sim_acc = _median(lambda: accum(x0, U), repeat)
-        Xacc = np.asarray(accum(x0, U))
-        agree = float(np.max(np.abs(Xacc[:, -1] - sim_numpy()) / (np.abs(sim_numpy()) + 1e-12)))
-        row = dict(model=name, states=n, rhs_forces_numpy_us=1e6 * t_np,
-                   rhs_forces_casadi_call_us=1e6 * t_call, rhs_forces_casadi_eval_us=1e6 * t_map,
-                   sim_1s_1kHz_numpy_ms=1e3 * t_sim_np, sim_1s_1kHz_casadi_loop_ms=1e3 * t_sim_loop,
-                   sim_1s_1kHz_casadi_mapaccum_ms=1e3 * t_sim_acc,
-                   eval_over_baseline=t_map / base, sim_over_baseline=t_sim_acc / base,
-                   casadi_vs_numpy_final_state_rel=agree)
+        row = _bench_model(name, model, U, repeat, base)
         rows.append(row)
         log(f"[bench-lumped] {name}: rhs+forces NumPy {row['rhs_forces_numpy_us']:.1f} us, "
             f"CasADi call {row['rhs_forces_casadi_call_us']:.1f} us, CasADi eval "
@@ -127,3 +88,44 @@ def run(out, repeat: int = 15, log=print) -> dict:
             f"{'met' if v['met'] else 'MISSED'}")
     (out / "bench_lumped.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _bench_model(name, model, U, repeat, base) -> dict:
+    n = len(model.state_names)
+    x0 = np.full(n, 1e-4)
+    u0 = contact_inputs(20.0, 1.0, 0.5, 0.2, 3000.0)
+    step = casadi_functions(model, dt=DT)["step"]
+    x_s, u_s = ca.SX.sym("x", n), ca.SX.sym("u", 6)
+    both = ca.Function("rhs_forces", [x_s, u_s],
+                       [model.rhs(x_s, u_s), ca.vertcat(*model.forces(x_s, u_s))])
+    t_np = _median(lambda: (model.rhs(x0, u0), model.forces(x0, u0)), repeat, inner=200)
+    t_call = _median(lambda: both(x0, u0), repeat, inner=2000)
+    mapped = both.map(1000)
+    X0 = np.tile(x0[:, None], (1, 1000))
+    U0 = np.tile(u0[:, None], (1, 1000))
+    t_map = _median(lambda: mapped(X0, U0), repeat) / 1000
+
+    def sim_numpy():
+        x = x0.copy()
+        for k in range(N_STEPS):
+            x = zoh_step(model, x, U[:, k], DT)
+        return x
+
+    def sim_loop():
+        x = x0
+        for k in range(N_STEPS):
+            x = step(x, U[:, k])
+        return x
+
+    accum = step.mapaccum("sim", N_STEPS)
+    t_sim_np = _median(sim_numpy, max(3, repeat // 5))
+    t_sim_loop = _median(sim_loop, max(3, repeat // 3))
+    t_sim_acc = _median(lambda: accum(x0, U), repeat)
+    x_np = sim_numpy()
+    agree = float(np.max(np.abs(np.asarray(accum(x0, U))[:, -1] - x_np) / (np.abs(x_np) + 1e-12)))
+    return dict(model=name, states=n, rhs_forces_numpy_us=1e6 * t_np,
+                rhs_forces_casadi_call_us=1e6 * t_call, rhs_forces_casadi_eval_us=1e6 * t_map,
+                sim_1s_1kHz_numpy_ms=1e3 * t_sim_np, sim_1s_1kHz_casadi_loop_ms=1e3 * t_sim_loop,
+                sim_1s_1kHz_casadi_mapaccum_ms=1e3 * t_sim_acc,
+                eval_over_baseline=t_map / base, sim_over_baseline=t_sim_acc / base,
+                casadi_vs_numpy_final_state_rel=agree)
