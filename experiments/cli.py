@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     ct.add_argument("--out", default="results/compare-tyres", help="output folder")
     ct.add_argument("--cells", type=_positive_int, default=100,
                     help="cells of the distributed reference (default: %(default)s)")
+    ct.add_argument("--wavelengths", type=_positive_int, default=12,
+                    help="path wavelengths of the frequency response, 0.25-20 contact lengths "
+                         "(default: %(default)s)")
 
     bl = sub.add_parser("bench-lumped", help="benchmark: evaluation and simulation time of the lumped models")
     bl.add_argument("--out", default="results/bench-lumped", help="output folder")
@@ -74,7 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "compare-tyres":
         from . import tyre_comparison
 
-        summary = tyre_comparison.run_compare(args.out, n_cells=args.cells)
+        summary = tyre_comparison.run_compare(args.out, n_cells=args.cells,
+                                              n_wavelengths=args.wavelengths)
         print(f"[compare-tyres] wrote {args.out}/error_table.md, .csv, battery.png, "
               "frequency_response.png")
         return 1 if summary["errors"] else 0

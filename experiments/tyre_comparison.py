@@ -100,7 +100,8 @@ def _rel(a, b):
     return float(np.max(np.abs(a - b)) / peak) if peak > 1e-6 else None
 
 
-def run_compare(out, n_cells: int = 100, s_end: float = 0.9, log=print) -> dict:
+def run_compare(out, n_cells: int = 100, s_end: float = 0.9, n_wavelengths: int = 12,
+                log=print) -> dict:
     from .plotting import STYLE, plt
 
     out = Path(out)
@@ -125,7 +126,7 @@ def run_compare(out, n_cells: int = 100, s_end: float = 0.9, log=print) -> dict:
             errors[name] = f"{type(exc).__name__}: {exc}"
             log(f"[compare-tyres] {name} FAILED: {exc}")
     _write_table(rows, out)
-    fr = frequency_response(p, models, log=log)
+    fr = frequency_response(p, models, wavelengths=np.geomspace(0.25, 20.0, n_wavelengths), log=log)
     (out / "frequency_response.json").write_text(json.dumps(fr, indent=2))
     with plt.rc_context(STYLE):
         _plot_battery(curves, out / "battery.png", plt)

@@ -62,3 +62,37 @@ def test_cli_rejects_bad_options(capsys):
     with pytest.raises(SystemExit):
         main(["fly"])
     assert main(["paper-figures", "--contact-lengths", "2"]) == 2
+
+
+def test_tyre_curves_and_compare_tyres_end_to_end(tmp_path):
+    out = tmp_path / "curves"
+    assert main(["tyre-curves", "--out", str(out)]) == 0
+    df = pd.read_csv(out / "tyre_curves.csv")
+    assert set(df.columns) == {"model", "sigma", "Fx_N", "Fy_N", "Mz_Nm"}
+    lugre = df[df.model == "distributed LuGre (steady)"].reset_index()
+    lumped = df[df.model == "lumped (matched)"].reset_index()
+    assert (lumped.Fx_N - lugre.Fx_N).abs().max() < 1e-6 * lugre.Fx_N.abs().max()
+    assert (out / "tyre_curves.png").stat().st_size > 10_000
+
+    out = tmp_path / "compare"
+    assert main(["compare-tyres", "--out", str(out), "--cells", "40", "--wavelengths", "4"]) == 0
+    table = pd.read_csv(out / "error_table.csv")
+    assert set(table.model) == {"lumped (matched)", "lumped (affine)", "lumped (paper)",
+                                "Magic Formula + relaxation"}
+    step = table[(table.case == "step +sigma_y") & (table.model == "lumped (matched)")]
+    assert float(step.err_Fy.iloc[0]) < 0.03
+    assert "| step +sigma_x |" in (out / "error_table.md").read_text()
+    fr = json.loads((out / "frequency_response.json").read_text())
+    gains = fr["models"]["distributed"]["gain_N"]
+    assert gains[0] < gains[-1]  # short wavelengths are filtered by the contact patch
+    for name in ("battery.png", "frequency_response.png"):
+        assert (out / name).stat().st_size > 10_000
+
+
+def test_bench_lumped_runs(tmp_path):
+    out = tmp_path / "bl"
+    assert main(["bench-lumped", "--out", str(out), "--repeat", "4"]) == 0
+    data = json.loads((out / "bench_lumped.json").read_text())
+    assert len(data["rows"]) == 3
+    for r in data["rows"]:
+        assert r["casadi_vs_numpy_final_state_rel"] < 1e-8  # both simulators agree

@@ -7,6 +7,7 @@ import pytest
 from helpers import rel_err
 from scipy.integrate import quad
 
+from experiments.tyre_comparison import battery
 from tyremodels import SlipInputs, steady
 from tyremodels.distributed import simulate_lugre
 from tyremodels.interface import from_slips
@@ -84,24 +85,6 @@ def test_paper_lumping_is_singular_for_pure_spin():
     assert np.max(np.abs(lump.Fy)) < 1e-9 and dist.Fy[-1] > 500
 
 
-def _battery():
-    a2 = 0.15
-    out = {
-        "step +sigma_x": SlipInputs(sigma_x=0.1, Vr=20.0),
-        "step -sigma_x": SlipInputs(sigma_x=-0.1, Vr=20.0),
-        "step +sigma_y": SlipInputs(sigma_y=0.05, Vr=20.0),
-        "step -sigma_y": SlipInputs(sigma_y=-0.14, Vr=20.0),
-        "combined": SlipInputs(sigma_x=-0.08, sigma_y=0.05, Vr=20.0),
-        "ramp": SlipInputs(sigma_x=lambda s: 0.2 * np.minimum(s / 0.3, 1.0), Vr=20.0),
-        "reversal": SlipInputs(sigma_x=lambda s: np.where(s < 0.3, 0.1, -0.1), Vr=20.0),
-        "varying V_r": SlipInputs(sigma_y=0.05, Vr=lambda s: 20.0 - 12.0 * s),
-    }
-    for lam in (0.1, 0.5, 1.0, 2.0, 5.0):
-        out[f"sine {lam:g} (2a)"] = SlipInputs(
-            sigma_y=lambda s, lam=lam: 0.05 * np.sin(2 * np.pi * s / (lam * a2)), Vr=20.0)
-    return out
-
-
 def _err(a, b):
     return rel_err(a, b) if np.max(np.abs(b)) > 1.0 else 0.0
 
@@ -125,20 +108,24 @@ def test_battery_errors_and_lumping_comparison():
     lumping is known to break down (wavelengths below about one contact length)."""
     p = lugre_fig7()
     table = {}
-    for name, inp in _battery().items():
+    for name, inp in battery().items():
         d = simulate_lugre(p, inp, 0.9, 100, keep="none")
         for lumping in LUMPINGS:
             lm = LumpedLuGre(p, lumping=lumping).simulate(inp, 0.9, 100)
             table[name, lumping] = max(_err(lm.Fx, d.Fx), _err(lm.Fy, d.Fy))
-    for name in _battery():
+    for name in battery():
         print(f"{name:18s}", "  ".join(f"{lu}: {table[name, lu]:.3f}" for lu in LUMPINGS))
     short = {"sine 0.1 (2a)", "sine 0.5 (2a)", "sine 1 (2a)"}
+    spin = {"pure spin 1 1/m", "spin 0.5 1/m + sigma_y"}
     for (name, lumping), e in table.items():
-        if lumping == "matched" and name not in short:
+        if lumping == "matched" and name not in short | spin:
             assert e <= 0.05, (name, e)
+    # large spin is the known weak point: within 12 %, and far better than the paper's
+    assert table["pure spin 1 1/m", "matched"] < 0.12
+    assert table["pure spin 1 1/m", "paper"] > 0.99
     # matched beats the paper's lumping everywhere except at wavelengths below a contact
     # length, where its faster first-order response filters the input less.
-    for name in _battery():
+    for name in battery():
         if name not in short:
             assert table[name, "matched"] < table[name, "paper"], name
     assert table["sine 0.1 (2a)", "matched"] > table["sine 0.1 (2a)", "paper"]

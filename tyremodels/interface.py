@@ -109,20 +109,25 @@ def zoh_step(model, x, u, dt: float, ops=NP):
     return ca.mtimes(E[:n, :n], x) + E[:n, n]
 
 
-def casadi_functions(model, dt: float | None = None) -> dict:
-    """Compiled CasADi functions of a model: ``rhs(x, u)``, ``forces(x, u)`` and, if
-    ``dt`` is given, the exact discrete step ``step(x, u)``."""
+JIT_OPTIONS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"]}}
+
+
+def casadi_functions(model, dt: float | None = None, jit: bool = False) -> dict:
+    """CasADi functions of a model: ``rhs(x, u)``, ``forces(x, u)`` and, if ``dt`` is
+    given, the exact discrete step ``step(x, u)``.  ``jit=True`` compiles them to machine
+    code with the system C compiler (a few tenths of a second each; needs ``cc``)."""
     n = len(model.state_names)
     x = ca.SX.sym("x", n)
     u = ca.SX.sym("u", len(INPUT_NAMES))
+    opts = dict(JIT_OPTIONS) if jit else {}
     out = {
-        "rhs": ca.Function("rhs", [x, u], [model.rhs(x, u)], ["x", "u"], ["xdot"]),
+        "rhs": ca.Function("rhs", [x, u], [model.rhs(x, u)], ["x", "u"], ["xdot"], opts),
         "forces": ca.Function("forces", [x, u], [ca.vertcat(*model.forces(x, u))], ["x", "u"],
-                              ["F"]),
+                              ["F"], opts),
     }
     if dt is not None:
         out["step"] = ca.Function("step", [x, u], [zoh_step(model, x, u, dt, CA)], ["x", "u"],
-                                  ["x_next"])
+                                  ["x_next"], opts)
     return out
 
 
