@@ -1,1 +1,1 @@
-"""controllers package (built in later issues; see README)."""
+"""Braking and steering controllers (CasADi MPC to come) and baselines."""

@@ -24,6 +24,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
+    ab = sub.add_parser("abs", help="straight-line emergency stop with ABS (the main job)")
+    ab.add_argument("--road", default="dry", choices=["dry", "wet", "snow", "ice", "mu-jump"])
+    ab.add_argument("--controller", default="rule", choices=["rule", "pi", "none"])
+    ab.add_argument("--tyre", default="lumped", choices=["lumped", "distributed", "magic-formula"])
+    ab.add_argument("--speed", type=float, default=30.0, help="initial speed V0 in m/s (default: %(default)s)")
+    ab.add_argument("--out", default="results/abs", help="output folder (default: %(default)s)")
+
     pf = sub.add_parser("paper-figures", help="regenerate the situations of Figs. 2-8 of the paper")
     pf.add_argument("--out", default="results/paper-figures", help="output folder (default: %(default)s)")
     pf.add_argument("--cells", type=_positive_int, default=200,
@@ -58,6 +65,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "abs":
+        from . import abs_experiment
+
+        try:
+            sc = abs_experiment.AbsScenario(road=args.road, controller=args.controller,
+                                            tyre=args.tyre, speed=args.speed)
+        except ValueError as exc:
+            print(f"testbench abs: {exc}", file=sys.stderr)
+            return 2
+        abs_experiment.run(sc, args.out)
+        return 0
     if args.command == "paper-figures":
         from . import paper_figures
 

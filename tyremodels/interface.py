@@ -89,7 +89,7 @@ def zoh_matrices(model, u, dt: float):
     return Ex[:n, :n], Ex[:n, n]
 
 
-def zoh_step(model, x, u, dt: float, ops=NP):
+def zoh_step(model, x, u, dt: float, ops=NP, squarings: int = 12):
     """Exact zero-order-hold step ``x(t + dt)`` of a model linear in x for frozen u.
 
     ``exp([[A, b], [0, 0]] dt)``: unconditionally stable at every speed, including the
@@ -105,7 +105,7 @@ def zoh_step(model, x, u, dt: float, ops=NP):
         return E @ np.asarray(x, dtype=float) + e
     A, b = linear_parts(model, u, ops)
     M = ca.vertcat(ca.horzcat(A * dt, b * dt), ca.SX.zeros(1, n + 1))
-    E = expm_taylor(M, CA)
+    E = expm_taylor(M, CA, squarings=squarings)
     return ca.mtimes(E[:n, :n], x) + E[:n, n]
 
 

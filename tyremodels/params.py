@@ -208,5 +208,21 @@ def lugre_fig8(**changes) -> LuGreParams:
     return lugre_fig6("I", **base)
 
 
+def lugre_passenger_car(**changes) -> LuGreParams:
+    """Vehicle default: the paper's tyre of Fig. 8 (a = 0.075 m, C'x = 6e5, C'y = 2.4e5
+    N/m, Fz = 3000 N, parabolic pressure, c1 = 0.015 s/m, Case II) with a stiffer tread,
+    c0 = 300 1/m (slip stiffness c0 a F_z = 22.5 F_z per unit slip, within the 15-25 F_z
+    of passenger-car tyres), and a Stribeck curve mu_s = 1.2, mu_d = 0.7, v_delta = 10 m/s,
+    delta = 1.  These four values are *chosen*, not taken from a measurement: they give a
+    dry-asphalt-like steady curve, at 30 m/s a peak of 0.95 at 16 % slip falling to 0.73
+    at lock (Burckhardt's dry asphalt: 1.17 at 17 %, 0.76 at lock).  With the paper's own
+    c0 = 133 1/m and v_delta = 3.49 m/s the curve peaks at 37 % slip only 2 % above its
+    locked value, so no ABS could shorten a stop much (docs/vehicle.md).
+    """
+    base = dict(c0x=300.0, c0y=300.0, mu_s=1.2, mu_d=0.7, v_s=10.0, delta=1.0)
+    base.update(changes)
+    return lugre_fig8(**base)
+
+
 #: Rolling speed of Figs. 6-8 (m/s).
 VR_FIG6 = 20.0

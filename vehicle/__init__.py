@@ -1,1 +1,1 @@
-"""vehicle package (built in later issues; see README)."""
+"""Vehicle models with pluggable tyres, actuators, roads and the closed-loop simulator."""

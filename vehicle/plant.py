@@ -1,0 +1,117 @@
+"""Plant = vehicle + tyre, advanced over one controller period with zero-order-hold
+inputs.
+
+Each period of length ``dt`` is split into ``n_sub`` substeps of ``h = dt / n_sub``:
+
+1. contact inputs from the vehicle state (slip kinematics);
+2. the tyre state advanced with its own stiff-safe step: the exact zero-order hold for
+   the lumped and relaxation models (unconditionally stable, so the Case II force mode
+   of 75 us needs no small step) or the characteristic scheme of the distributed PDE tyre;
+3. body and wheel advanced by semi-implicit Euler with the new tyre forces, keeping
+   omega >= 0 (friction brake) and v >= 0 (no reversing).
+
+For the lumped and Magic Formula tyres the whole period is one CasADi Function
+(``backend="casadi"``; JIT-compiled on request), for the distributed tyre a NumPy loop.
+No step divides by a speed that can reach zero.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from tyremodels.backend import CA, NP
+from tyremodels.distributed_time import DistributedLuGreTyre
+from tyremodels.interface import JIT_OPTIONS, zoh_step
+
+#: Plant inputs held over a period.
+PLANT_INPUTS = (("T_b", "N m"), ("T_d", "N m"), ("theta", "-"))
+
+
+class QuarterCarPlant:
+    """Quarter car with one tyre.
+
+    Parameters
+    ----------
+    vehicle : QuarterCar
+    tyre : any model of the tyre interface
+    dt : float
+        Controller period (s).
+    h_max : float
+        Largest substep (s); the default 0.25 ms keeps the wheel-tyre coupling accurate.
+    jit : bool
+        Compile the CasADi period map to machine code (needs a C compiler).
+    """
+
+    def __init__(self, vehicle, tyre, dt: float = 1e-3, h_max: float = 2.5e-4, jit: bool = False):
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"QuarterCarPlant: dt = {dt!r} must be > 0 (s)")
+        self.vehicle, self.tyre, self.dt = vehicle, tyre, float(dt)
+        self.n_sub = max(1, int(np.ceil(dt / h_max - 1e-9)))
+        self.h = self.dt / self.n_sub
+        self.nv = len(vehicle.state_names)
+        self.nt = len(tyre.state_names)
+        self.state_names = vehicle.state_names + tuple(tyre.state_names)
+        self.distributed = isinstance(tyre, DistributedLuGreTyre)
+        self._fun = None if self.distributed else self._build(jit)
+
+    # -- one substep, written once for NumPy and CasADi ---------------------------
+    def _substep(self, x, w, ops):
+        veh, tyre, h, nv = self.vehicle, self.tyre, self.h, self.nv
+        xv = x[:nv]
+        xt = x[nv:]
+        T_b, T_d, theta = w[0], w[1], w[2]
+        u = veh.contact_inputs(xv, theta)
+        if self.distributed:
+            xt = tyre.step(xt, u, h)
+        elif self.nt:
+            # rates here are at most ~1e4 1/s, so h * rate <= ~3: 6 squarings suffice
+            xt = zoh_step(tyre, xt, u, h, ops, squarings=6) if ops is CA else zoh_step(tyre, xt, u, h)
+        Fx = tyre.forces(xt, u)[0]
+        dv, dw = veh.accelerations(xv, Fx, T_b, T_d)
+        v = ops.fmax(xv[1] + h * dv, 0.0)
+        omega = ops.fmax(xv[2] + h * dw, 0.0)
+        pos = xv[0] + h * v
+        if ops is CA:
+            return ca.vertcat(pos, v, omega, xt) if self.nt else ca.vertcat(pos, v, omega)
+        return np.concatenate([[pos, v, omega], np.asarray(xt, dtype=float).ravel()])
+
+    def _build(self, jit):
+        n = self.nv + self.nt
+        x = ca.SX.sym("x", n)
+        w = ca.SX.sym("w", len(PLANT_INPUTS))
+        xs = ca.SX.sym("xs", n)
+        sub = ca.Function("substep", [xs, w], [self._substep(xs, w, CA)])
+        y = x
+        for _ in range(self.n_sub):
+            y = sub(y, w)
+        opts = dict(JIT_OPTIONS) if jit else {}
+        return ca.Function("period", [x, w], [y], ["x", "w"], ["x_next"], opts)
+
+    def step(self, x, w) -> np.ndarray:
+        """State after one controller period with inputs w = (T_b, T_d, theta) held."""
+        if self._fun is not None:
+            return np.asarray(self._fun(x, w)).ravel()
+        for _ in range(self.n_sub):
+            x = self._substep(np.asarray(x, dtype=float), w, NP)
+        return x
+
+    def run_open_loop(self, x0, W) -> np.ndarray:
+        """Plant-only simulation over the columns of W (3 x n): one mapaccum call."""
+        if self._fun is None:
+            X = [np.asarray(x0, dtype=float)]
+            for k in range(W.shape[1]):
+                X.append(self.step(X[-1], W[:, k]))
+            return np.array(X[1:]).T
+        return np.asarray(self._fun.mapaccum("acc", W.shape[1])(x0, W))
+
+    def outputs(self, x, w) -> dict:
+        """Slips, contact inputs and tyre forces at state x (for the trajectory)."""
+        xv, xt = x[: self.nv], x[self.nv:]
+        u = np.asarray(self.vehicle.contact_inputs(np.asarray(xv, dtype=float), float(w[2]))).ravel()
+        Fx, Fy, Mz = (float(f) for f in self.tyre.forces(xt, u))
+        Vr, Vsx = u[0], u[1]
+        v = xv[1]
+        # practical slip kappa = -V_sx / v in [-1, 0] for braking; defined for v > 0
+        kappa = -Vsx / v if v > 1e-6 else 0.0
+        return dict(Vr=Vr, Vsx=Vsx, slip=-kappa, Fx=Fx, Fz=u[4])
