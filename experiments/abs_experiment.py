@@ -20,7 +20,7 @@ from tyremodels.lumped import LumpedLuGre
 from tyremodels.magic_formula import MagicFormulaTyre, mf_road
 from tyremodels.params import lugre_passenger_car
 from vehicle.actuators import HydraulicBrake
-from vehicle.params import G, BrakeParams, QuarterCarParams
+from vehicle.params import BrakeParams, G, QuarterCarParams
 from vehicle.plant import QuarterCarPlant
 from vehicle.quarter_car import QuarterCar
 from vehicle.roads import road as make_road
@@ -88,25 +88,31 @@ def steady_mu(tyre, v: float, theta: float, slips=None):
     return np.asarray(slips), np.asarray(mu)
 
 
+def peak_mu(tyre, v: float, theta: float) -> float:
+    """Peak of the steady |Fx| / Fz over braking slip at speed v: a coarse scan refined
+    around its maximum."""
+    s, mu = steady_mu(tyre, v, theta, np.linspace(0.01, 1.0, 45))
+    k = int(np.argmax(mu))
+    lo, hi = s[max(k - 1, 0)], s[min(k + 1, s.size - 1)]
+    s2, mu2 = steady_mu(tyre, v, theta, np.linspace(lo, hi, 25))
+    return float(max(np.max(mu2), np.max(mu)))
+
+
 def ideal_stopping_distance(tyre, qp: QuarterCarParams, v0: float, theta_of_x, tmap) -> float:
     """Braking at the peak of the steady curve all the way, with the same resistances:
-    ``int_0^v0 m v / (mu_peak(v) F_z + F_roll + F_aero(v)) dv`` (m).  On a road with a
-    friction change the integral follows the distance (solved as an ODE in v)."""
-    vs = np.linspace(max(v0, 1.0), 0.2, 120)
-    peaks = {}
-
-    def mu_peak(v, th):
-        key = (round(v, 3), th)
-        if key not in peaks:
-            peaks[key] = float(np.max(steady_mu(tyre, v, th)[1]))
-        return peaks[key]
-
+    ``int_0^v0 m v / (mu_peak(v) F_z + F_roll + F_aero(v)) dv`` (m).  mu_peak(v) is
+    evaluated on 12 speeds and interpolated; on a road with a friction change the
+    integral follows the distance travelled."""
+    v_nodes = np.linspace(0.2, max(v0, 1.0), 12)
+    thetas = sorted({float(tmap(float(theta_of_x(x)))) for x in np.linspace(0, 2000, 401)})
+    table = {th: np.array([peak_mu(tyre, v, th) for v in v_nodes]) for th in thetas}
     x = 0.0
-    v_grid = np.concatenate([vs, [0.0]])
+    v_grid = np.linspace(max(v0, 1.0), 0.0, 400)
     for v_hi, v_lo in zip(v_grid[:-1], v_grid[1:], strict=True):
         v_mid = 0.5 * (v_hi + v_lo)
-        th = tmap(float(theta_of_x(x)))
-        decel_force = mu_peak(max(v_mid, 0.2), th) * qp.Fz + qp.f_roll * qp.m * G + 0.5 * qp.rho_CdA * v_mid**2
+        th = float(tmap(float(theta_of_x(x))))
+        mu_pk = float(np.interp(v_mid, v_nodes, table[th]))
+        decel_force = mu_pk * qp.Fz + qp.f_roll * qp.m * G + 0.5 * qp.rho_CdA * v_mid**2
         x += qp.m * v_mid * (v_hi - v_lo) / decel_force
     return x
 

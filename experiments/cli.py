@@ -28,7 +28,8 @@ def build_parser() -> argparse.ArgumentParser:
     ab.add_argument("--road", default="dry", choices=["dry", "wet", "snow", "ice", "mu-jump"])
     ab.add_argument("--controller", default="rule", choices=["rule", "pi", "none"])
     ab.add_argument("--tyre", default="lumped", choices=["lumped", "distributed", "magic-formula"])
-    ab.add_argument("--speed", type=float, default=30.0, help="initial speed V0 in m/s (default: %(default)s)")
+    ab.add_argument("--speed", type=float, default=30.0,
+                    help="initial speed V0 in m/s (default: %(default)s)")
     ab.add_argument("--out", default="results/abs", help="output folder (default: %(default)s)")
 
     pf = sub.add_parser("paper-figures", help="regenerate the situations of Figs. 2-8 of the paper")
@@ -53,6 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
     bl = sub.add_parser("bench-lumped", help="benchmark: evaluation and simulation time of the lumped models")
     bl.add_argument("--out", default="results/bench-lumped", help="output folder")
     bl.add_argument("--repeat", type=_positive_int, default=15, help="timing repeats (median)")
+
+    bv = sub.add_parser("bench-vehicle", help="benchmark: real-time factor of the plant simulation")
+    bv.add_argument("--out", default="results/bench-vehicle", help="output folder")
+    bv.add_argument("--repeat", type=_positive_int, default=5, help="timing repeats (median)")
 
     bd = sub.add_parser("bench-distributed",
                         help="benchmark: time, error and memory of the distributed solvers vs n_cells")
@@ -104,6 +109,11 @@ def main(argv: list[str] | None = None) -> int:
         from . import bench_lumped
 
         bench_lumped.run(args.out, repeat=args.repeat)
+        return 0
+    if args.command == "bench-vehicle":
+        from . import bench_vehicle
+
+        bench_vehicle.run(args.out, repeat=args.repeat)
         return 0
     if args.command == "bench-distributed":
         from . import bench_distributed

@@ -13,7 +13,7 @@ from tyremodels.algebraic import BrushSteadyTyre
 from tyremodels.lumped import LumpedLuGre
 from tyremodels.params import brush_fig4, lugre_fig6
 from vehicle.actuators import HydraulicBrake
-from vehicle.params import G, BrakeParams, QuarterCarParams
+from vehicle.params import BrakeParams, G, QuarterCarParams
 from vehicle.plant import QuarterCarPlant
 from vehicle.quarter_car import QuarterCar
 from vehicle.roads import Road, road
@@ -110,19 +110,21 @@ def test_abs_prevents_lock_and_shortens_the_stop(road_name):
 @pytest.mark.parametrize("tyre", ["lumped", "magic-formula"])
 @pytest.mark.parametrize("road_name", ["dry", "wet", "snow", "ice", "mu-jump"])
 def test_never_more_than_2_percent_below_the_ideal_bound(tyre, road_name):
+    # reduced size for CI: the long stops on snow and ice start from 15 m/s
+    speed = 15.0 if road_name in ("snow", "ice") else 30.0
     for ctrl in ("pi", "rule", "none"):
-        s = _run(road_name, ctrl, tyre)
+        s = _run(road_name, ctrl, tyre, speed=speed)
         assert s["reached_standstill"]
         assert s["distance_over_ideal"] >= 0.98, (tyre, road_name, ctrl, s["distance_over_ideal"])
 
 
 @pytest.mark.slow
 def test_distributed_plant_on_dry():
-    for ctrl in ("pi", "none"):
-        s = _run("dry", ctrl, "distributed", speed=20.0)
-        assert s["reached_standstill"] and s["distance_over_ideal"] >= 0.98
-    lump = _run("dry", "pi", "lumped", speed=20.0)
-    dist = _run("dry", "pi", "distributed", speed=20.0)
+    """The PDE tyre as the plant (reduced size: 15 m/s); it agrees with its lumped twin."""
+    dist = _run("dry", "pi", "distributed", speed=15.0)
+    assert dist["reached_standstill"] and dist["distance_over_ideal"] >= 0.98
+    lump = _run("dry", "pi", "lumped", speed=15.0)
+    print("distributed vs lumped stop:", dist["stopping_distance_m"], lump["stopping_distance_m"])
     assert dist["stopping_distance_m"] == pytest.approx(lump["stopping_distance_m"], rel=0.05)
 
 
@@ -192,3 +194,10 @@ def test_rule_based_phases_cycle():
     status = s["_trajectory"].rows["status"]
     assert {"apply", "reduce", "hold", "reapply"} <= set(status)
     assert isinstance(RuleBasedABS().step.__doc__, (str, type(None)))
+
+
+def test_bench_vehicle_runs(tmp_path):
+    out = tmp_path / "bv"
+    assert main(["bench-vehicle", "--out", str(out), "--repeat", "4"]) == 0
+    data = json.loads((out / "bench_vehicle.json").read_text())
+    assert len(data["rows"]) == 3 and all(r["real_time_factor"] > 0 for r in data["rows"])

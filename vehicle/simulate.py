@@ -58,6 +58,7 @@ def simulate_stop(plant, controller, brake, road, v0: float, *, t_max: float = 1
     decel = 0.0
     n_max = int(np.ceil(t_max / dt))
     T = 0.0
+    cmd = np.nan
     status = "idle"
     for k in range(n_max + 1):
         t = k * dt
@@ -66,7 +67,7 @@ def simulate_stop(plant, controller, brake, road, v0: float, *, t_max: float = 1
         out = plant.outputs(x, w)
         traj.append(t=t, x=x[0], v=x[1], omega=x[2], wheel_speed=x[2] * R, slip=out["slip"],
                     Vsx=out["Vsx"], Fx=out["Fx"], Fz=out["Fz"], mu_used=-out["Fx"] / out["Fz"],
-                    theta=theta, T_cmd=np.nan if k == 0 else cmd, T_brake=T, wheel_decel=decel,
+                    theta=theta, T_cmd=cmd, T_brake=T, wheel_decel=decel,
                     status=status)
         if x[1] <= v_stop or k == n_max:
             break
