@@ -200,4 +200,4 @@ def test_bench_vehicle_runs(tmp_path):
     out = tmp_path / "bv"
     assert main(["bench-vehicle", "--out", str(out), "--repeat", "4"]) == 0
     data = json.loads((out / "bench_vehicle.json").read_text())
-    assert len(data["rows"]) == 3 and all(r["real_time_factor"] > 0 for r in data["rows"])
+    assert len(data["rows"]) == 4 and all(r["real_time_factor"] > 0 for r in data["rows"])

@@ -115,3 +115,50 @@ class QuarterCarPlant:
         # practical slip kappa = -V_sx / v in [-1, 0] for braking; defined for v > 0
         kappa = -Vsx / v if v > 1e-6 else 0.0
         return dict(Vr=Vr, Vsx=Vsx, slip=-kappa, Fx=Fx, Fz=u[4])
+
+
+class SingleTrackPlant:
+    """Single-track vehicle with one tyre per axle, one controller period per call.
+
+    Substeps as for the quarter car: both tyres by their exact ZOH step at frozen contact
+    inputs, then body, wheels and the load-transfer filter by explicit Euler with the new
+    forces (omega >= 0 kept).  Inputs ``w = (delta, T_b, T_d, theta)``.  Lumped and Magic
+    Formula tyres only (CasADi period map).
+    """
+
+    def __init__(self, vehicle, dt: float = 1e-3, h_max: float = 2.5e-4, jit: bool = False):
+        self.vehicle, self.dt = vehicle, float(dt)
+        self.n_sub = max(1, int(np.ceil(dt / h_max - 1e-9)))
+        self.h = self.dt / self.n_sub
+        self.state_names = vehicle.state_names
+        n = len(vehicle.state_names)
+        x = ca.SX.sym("x", n)
+        w = ca.SX.sym("w", 4)
+        xs = ca.SX.sym("xs", n)
+        sub = ca.Function("substep", [xs, w], [self._substep(xs, w)])
+        y = x
+        for _ in range(self.n_sub):
+            y = sub(y, w)
+        self._fun = ca.Function("period", [x, w], [y], ["x", "w"], ["x_next"],
+                                dict(JIT_OPTIONS) if jit else {})
+
+    def _substep(self, x, w):
+        veh, h = self.vehicle, self.h
+        nb, nf = veh.nb, veh.nf
+        xb, xf, xr = x[:nb], x[nb:nb + nf], x[nb + nf:]
+        uf, ur = veh.contact_inputs(xb, w, CA)
+        if veh.nf:
+            xf = zoh_step(veh.tf, xf, uf, h, CA, squarings=6)
+        if veh.nr:
+            xr = zoh_step(veh.tr, xr, ur, h, CA, squarings=6)
+        xn = ca.vertcat(xb, xf, xr)
+        dx = veh.rhs(xn, w)
+        b = xb + h * dx[:nb]
+        b = ca.vertcat(b[:6], ca.fmax(b[6], 0.0), ca.fmax(b[7], 0.0), b[8])
+        return ca.vertcat(b, xf, xr)
+
+    def step(self, x, w) -> np.ndarray:
+        return np.asarray(self._fun(x, w)).ravel()
+
+    def run_open_loop(self, x0, W) -> np.ndarray:
+        return np.asarray(self._fun.mapaccum("acc", W.shape[1])(x0, W))
