@@ -201,3 +201,33 @@ def test_bench_vehicle_runs(tmp_path):
     assert main(["bench-vehicle", "--out", str(out), "--repeat", "4"]) == 0
     data = json.loads((out / "bench_vehicle.json").read_text())
     assert len(data["rows"]) == 4 and all(r["real_time_factor"] > 0 for r in data["rows"])
+
+
+def test_quarter_car_linearisation_and_steering_actuator():
+    import control
+
+    from vehicle.actuators import SteeringActuator
+
+    veh = QuarterCar()
+    tyre = LumpedLuGre(ae.tyre_params())
+    x0 = np.concatenate([veh.initial_state(20.0), tyre.initial_state()])
+    sys = veh.linearize(x0, [300.0, 0.0, 1.0], tyre)
+    n = 3 + len(tyre.state_names)
+    assert isinstance(sys, control.StateSpace) and sys.A.shape == (n, n)
+    f = lambda x: veh.rhs(x, [300.0, 0.0, 1.0], tyre)  # noqa: E731
+    e = np.zeros(n)
+    e[2] = 1e-4
+    assert np.allclose(sys.A[:, 2], (f(x0 + e) - f(x0 - e)) / 2e-4, rtol=1e-5, atol=1e-6)
+    s = SteeringActuator(angle_max=0.1, rate_max=0.5, dt=0.01)
+    out = [s.step(1.0) for _ in range(40)]
+    assert np.max(np.diff([0.0, *out])) <= 0.5 * 0.01 + 1e-12 and max(out) == pytest.approx(0.1)
+
+
+def test_trajectory_records_tyre_states_and_stops_at_distance(tmp_path):
+    veh = QuarterCar()
+    tyre = LumpedLuGre(ae.tyre_params())
+    plant = QuarterCarPlant(veh, tyre, 1e-3)
+    traj = simulate_stop(plant, SlipPI(), HydraulicBrake(), _Const(), 20.0, x_max=5.0)
+    df = traj.to_dataframe()
+    assert "tyre.Fx [N]" in df.columns and "tyre.zyx [m]" in df.columns
+    assert 5.0 <= df["x [m]"].iloc[-1] < 5.1

@@ -28,7 +28,7 @@ VEHICLE_STATES = (("x", "m"), ("v", "m/s"), ("omega", "rad/s"))
 
 
 class QuarterCar:
-    """Quarter-car vehicle model (no tyre states of its own)."""
+    """Quarter-car vehicle model (the tyre is attached by :meth:`rhs` or the plant)."""
 
     def __init__(self, params: QuarterCarParams | None = None):
         self.params = params or QuarterCarParams()
@@ -61,3 +61,33 @@ class QuarterCar:
         dv = (Fx - self.resistance(xv[1], ops)) / p.m
         dw = (T_d - T_b - p.R_e * Fx) / p.J
         return dv, dw
+
+    def rhs(self, x, w, tyre):
+        """dx/dt of ``[x, v, omega, tyre states]`` for inputs ``w = (T_b, T_d, theta)``,
+        the same equations the plant integrates (NumPy or CasADi)."""
+        import casadi as ca
+
+        from tyremodels.backend import CA
+
+        ops = ops_for(x, w)
+        xv, xt = x[:3], x[3:]
+        u = self.contact_inputs(xv, w[2])
+        Fx = tyre.forces(xt, u)[0]
+        dv, dw = self.accelerations(xv, Fx, w[0], w[1])
+        dt = tyre.rhs(xt, u) if len(tyre.state_names) else []
+        if ops is CA:
+            return ca.vertcat(xv[1], dv, dw, dt) if len(tyre.state_names) else ca.vertcat(xv[1], dv, dw)
+        return np.concatenate([[float(xv[1]), float(dv), float(dw)], np.asarray(dt, dtype=float).ravel()])
+
+    def linearize(self, x0, w0, tyre):
+        """``control.StateSpace`` at (x0, w0) with the given tyre (CasADi AD)."""
+        import casadi as ca
+        import control
+
+        n = 3 + len(tyre.state_names)
+        x = ca.SX.sym("x", n)
+        w = ca.SX.sym("w", 3)
+        f = self.rhs(x, w, tyre)
+        J = ca.Function("J", [x, w], [ca.jacobian(f, x), ca.jacobian(f, w)])
+        A, B = (np.asarray(v) for v in J(x0, w0))
+        return control.ss(A, B, np.eye(n), np.zeros((n, 3)))

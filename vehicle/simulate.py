@@ -23,6 +23,7 @@ class Trajectory:
     rows: dict = field(default_factory=lambda: {k: [] for k in COLUMNS})
     tyre_states: list = field(default_factory=list)
     tyre_state_names: tuple = ()
+    tyre_state_units: tuple = ()
 
     def append(self, **values) -> None:
         for k in COLUMNS:
@@ -34,17 +35,24 @@ class Trajectory:
     def to_dataframe(self):
         import pandas as pd
 
-        return pd.DataFrame({f"{k} [{u}]": self.rows[k] for k, u in COLUMNS.items()})
+        cols = {f"{k} [{u}]": self.rows[k] for k, u in COLUMNS.items()}
+        if self.tyre_states:
+            S = np.array(self.tyre_states)
+            for j, (n, u) in enumerate(zip(self.tyre_state_names, self.tyre_state_units, strict=True)):
+                cols[f"tyre.{n} [{u}]"] = S[:, j]
+        return pd.DataFrame(cols)
 
     def to_csv(self, path) -> None:
         self.to_dataframe().to_csv(path, index=False)
 
 
 def simulate_stop(plant, controller, brake, road, v0: float, *, t_max: float = 15.0,
-                  v_stop: float = 0.05, brake_onset: float = 0.0) -> Trajectory:
+                  v_stop: float = 0.05, x_max: float = float("inf"),
+                  brake_onset: float = 0.0) -> Trajectory:
     """Emergency stop from v0 (m/s): the controller commands the brake every period
     ``plant.dt``; inputs are held (zero-order hold) over the period.  Stops when the
-    vehicle speed falls below ``v_stop`` (m/s) or at ``t_max`` (s)."""
+    vehicle speed falls below ``v_stop`` (m/s), at ``t_max`` (s) or after ``x_max`` (m).
+    Tyre states are recorded too when there are at most 10 of them."""
     if not (np.isfinite(v0) and v0 > 0):
         raise ValueError(f"simulate_stop: initial speed {v0!r} must be > 0 (m/s)")
     veh = plant.vehicle
@@ -52,7 +60,10 @@ def simulate_stop(plant, controller, brake, road, v0: float, *, t_max: float = 1
     x = np.concatenate([veh.initial_state(v0), plant.tyre.initial_state()])
     controller.reset()
     brake.reset()
-    traj = Trajectory(tyre_state_names=plant.tyre.state_names[:8])
+    names = tuple(plant.tyre.state_names)
+    units = tuple(plant.tyre.state_units)
+    traj = Trajectory(tyre_state_names=names if len(names) <= 10 else (),
+                      tyre_state_units=units if len(names) <= 10 else ())
     dt = plant.dt
     omega_prev = x[2]
     decel = 0.0
@@ -65,11 +76,13 @@ def simulate_stop(plant, controller, brake, road, v0: float, *, t_max: float = 1
         theta = float(road.theta(x[0]))
         w = [T, 0.0, theta]
         out = plant.outputs(x, w)
+        if len(traj.tyre_state_names):
+            traj.tyre_states.append(np.array(x[3:3 + len(traj.tyre_state_names)]))
         traj.append(t=t, x=x[0], v=x[1], omega=x[2], wheel_speed=x[2] * R, slip=out["slip"],
                     Vsx=out["Vsx"], Fx=out["Fx"], Fz=out["Fz"], mu_used=-out["Fx"] / out["Fz"],
                     theta=theta, T_cmd=cmd, T_brake=T, wheel_decel=decel,
                     status=status)
-        if x[1] <= v_stop or k == n_max:
+        if x[1] <= v_stop or k == n_max or x[0] >= x_max:
             break
         meas = BrakeMeasurement(omega=x[2], v=x[1], wheel_decel=decel, R_e=R)
         if t >= brake_onset:
