@@ -6,6 +6,7 @@ from scipy.integrate import solve_ivp
 from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
 from vehiclemodels.vehicle_dynamics_st import vehicle_dynamics_st
 
+from tyremodels.backend import PY
 from tyremodels.lumped import LumpedLuGre
 from tyremodels.magic_formula import MagicFormulaTyre, mf_road
 from tyremodels.params import lugre_passenger_car
@@ -81,7 +82,7 @@ def test_steer_left_brake_and_load_transfer(tyre):
     X = plant.run_open_loop(x0, W)
     assert X[5, -1] > 0 and X[1, -1] > 0  # left steer: positive yaw rate, moves left
     assert X[3, -1] < 20.0 and X[8, -1] < -1.0  # braking decelerates
-    uf, ur = st.contact_inputs(X[:9, -1], W[:, -1], __import__("tyremodels.backend", fromlist=["PY"]).PY)
+    uf, ur = st.contact_inputs(X[:9, -1], W[:, -1], PY)
     assert uf[4] > st.p.m * 9.81 * st.p.lr / (st.p.lf + st.p.lr)  # load moves forward
 
 

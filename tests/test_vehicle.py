@@ -10,6 +10,7 @@ from controllers.abs import NoABS, RuleBasedABS, SlipPI
 from experiments import abs_experiment as ae
 from experiments.cli import main
 from tyremodels.algebraic import BrushSteadyTyre
+from tyremodels.backend import NP
 from tyremodels.lumped import LumpedLuGre
 from tyremodels.params import brush_fig4, lugre_fig6
 from vehicle.actuators import HydraulicBrake
@@ -75,7 +76,7 @@ def test_energy_balance():
     t, v, w = traj.array("t"), traj.array("v"), traj.array("omega")
     Fx, Vsx, Tb = traj.array("Fx"), traj.array("Vsx"), traj.array("T_brake")
     ke = 0.5 * qp.m * v**2 + 0.5 * qp.J * w**2
-    res = np.array([veh.resistance(vi, __import__("tyremodels.backend", fromlist=["NP"]).NP) for vi in v])
+    res = np.array([veh.resistance(vi, NP) for vi in v])
     power = -Fx * Vsx + Tb * w + res * v  # all dissipation terms are >= 0
     work = np.trapezoid(power, t)
     assert ke[0] - ke[-1] == pytest.approx(work, rel=0.01)
@@ -192,8 +193,8 @@ def test_abs_command_default_writes_results(tmp_path):
 def test_rule_based_phases_cycle():
     s = _run("dry", "rule")
     status = s["_trajectory"].rows["status"]
-    assert {"apply", "reduce", "hold", "reapply"} <= set(status)
-    assert isinstance(RuleBasedABS().step.__doc__, (str, type(None)))
+    assert {"apply", "reduce", "hold", "reapply", "off"} <= set(status)
+    assert RuleBasedABS().phase == "apply"
 
 
 def test_bench_vehicle_runs(tmp_path):
