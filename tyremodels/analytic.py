@@ -126,7 +126,7 @@ def _xi_breaks(s_val, a):
     return np.unique(pts)
 
 
-def _integrate_field(u_of_xi, s_val, a, k, lever_weight=True):
+def _integrate_field(u_of_xi, s_val, a, k):
     """F = K int u dxi and Mz = k_y int (a - xi) u_y dxi by split Gauss quadrature."""
     br = _xi_breaks(s_val, a)
     x, w = _gauss_nodes(br[:-1], br[1:])
@@ -208,29 +208,28 @@ class _Trace:
         n = np.clip(np.floor(t / (2 * self.a)).astype(int), 0, len(self.pieces) - 1)
         return n
 
-    def __call__(self, t):
+    def _eval(self, t, integral: bool):
         t = np.asarray(t, dtype=float)
         out = np.empty(t.shape + (2,))
-        n = self._piece(t)
-        for j in np.unique(n):
-            lo, hi, coef, _ = self.pieces[j]
-            m = n == j
-            x = (2.0 * t[m] - lo - hi) / (hi - lo)
-            out[m] = np.polynomial.chebyshev.chebval(x, coef).T
-        return out
-
-    def integral(self, t):
-        """int_0^t u_t(2a, s') ds' (exact integral of the interpolant)."""
-        t = np.asarray(t, dtype=float)
-        out = np.zeros(t.shape + (2,))
         n = self._piece(t)
         for j in np.unique(n):
             lo, hi, coef, base = self.pieces[j]
             m = n == j
             x = (2.0 * t[m] - lo - hi) / (hi - lo)
-            anti = np.polynomial.chebyshev.chebint(coef, lbnd=-1) * (hi - lo) / 2.0
-            out[m] = base + np.polynomial.chebyshev.chebval(x, anti).T
+            if integral:
+                anti = np.polynomial.chebyshev.chebint(coef, lbnd=-1) * (hi - lo) / 2.0
+                out[m] = base + np.polynomial.chebyshev.chebval(x, anti).T
+            else:
+                out[m] = np.polynomial.chebyshev.chebval(x, coef).T
         return out
+
+    def __call__(self, t):
+        """u_t(2a, t) (m)."""
+        return self._eval(t, False)
+
+    def integral(self, t):
+        """int_0^t u_t(2a, s') ds' (exact integral of the interpolant, m^2)."""
+        return self._eval(t, True)
 
     def add(self, lo, hi, values, nodes_x):
         coef = np.polynomial.chebyshev.chebfit(nodes_x, values, _CHEB_M - 1)

@@ -24,7 +24,6 @@ class _NumpyOps:
     fabs = staticmethod(np.abs)
     fmax = staticmethod(np.maximum)
     fmin = staticmethod(np.minimum)
-    tanh = staticmethod(np.tanh)
 
     @staticmethod
     def if_else(cond, a, b):
@@ -34,17 +33,8 @@ class _NumpyOps:
     def vertcat(*xs):
         return np.array([np.asarray(x, dtype=float).reshape(()) for x in xs])
 
-    @staticmethod
-    def zeros(n):
-        return np.zeros(n)
 
-    @staticmethod
-    def solve(A, b):
-        return np.linalg.solve(A, b)
 
-    @staticmethod
-    def matrix(rows):
-        return np.array([[np.asarray(v, dtype=float).reshape(()) for v in r] for r in rows])
 
     @staticmethod
     def mtimes(A, B):
@@ -65,7 +55,6 @@ class _CasadiOps:
     fabs = staticmethod(ca.fabs)
     fmax = staticmethod(ca.fmax)
     fmin = staticmethod(ca.fmin)
-    tanh = staticmethod(ca.tanh)
 
     @staticmethod
     def expm1(x):
@@ -79,17 +68,8 @@ class _CasadiOps:
     def vertcat(*xs):
         return ca.vertcat(*xs)
 
-    @staticmethod
-    def zeros(n):
-        return ca.SX.zeros(n)
 
-    @staticmethod
-    def solve(A, b):
-        return ca.solve(A, b)
 
-    @staticmethod
-    def matrix(rows):
-        return ca.vertcat(*[ca.horzcat(*r) for r in rows])
 
     @staticmethod
     def mtimes(A, B):
@@ -113,7 +93,6 @@ class _ScalarOps(_NumpyOps):
     fabs = staticmethod(abs)
     fmax = staticmethod(max)
     fmin = staticmethod(min)
-    tanh = staticmethod(math.tanh)
 
     @staticmethod
     def if_else(cond, a, b):

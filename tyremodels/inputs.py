@@ -95,6 +95,3 @@ class SlipInputs:
         else:
             out["v_mu"] = _eval_signal("v_mu", self.v_mu, s)
         return out
-
-    def is_constant(self) -> bool:
-        return all(not callable(getattr(self, n)) for n in ("sigma_x", "sigma_y", "phi", "Vr", "v_mu"))

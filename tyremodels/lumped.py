@@ -66,31 +66,14 @@ def _poly(coeffs, x):
     return out
 
 
-def _gamma(m: int, x, ops):
-    """int_0^1 t^m exp(-x t) dt for x >= 2 (closed form)."""
-    s = 0.0
-    term = 1.0
-    for k in range(m + 1):
-        if k:
-            term = term * x / k
-        s = s + term
-    return math.factorial(m) / x ** (m + 1) * (1.0 - ops.exp(-x) * s)
-
-
 def shape_Q(n: int, x, ops=NP):
     """Q_n(x) = int_0^1 t^n phi1(x t) dt, phi1(y) = (1 - e^-y)/y (n >= 1, x >= 0)."""
-    xs = ops.fmin(x, _SWITCH)
-    xc = ops.fmax(x, _SWITCH)
-    closed = (1.0 / n - _gamma(n - 1, xc, ops)) / xc
-    return ops.if_else(x < _SWITCH, _poly(_QC[n], xs), closed)
+    return ShapeTable(x, n, ops).Q[n]
 
 
 def shape_R(n: int, x, ops=NP):
     """R_n(x) = int_0^1 t^n psi(x t) dt, psi(y) = (1 - phi1(y))/y (n >= 2, x >= 0)."""
-    xs = ops.fmin(x, _SWITCH)
-    xc = ops.fmax(x, _SWITCH)
-    closed = (1.0 / n - shape_Q(n - 1, xc, ops)) / xc
-    return ops.if_else(x < _SWITCH, _poly(_RC[n], xs), closed)
+    return ShapeTable(x, n, ops).R[n]
 
 
 def _phi1(x, ops):

@@ -43,10 +43,6 @@ class Road:
             out = np.where((x >= x0) & (x < x1), th, out)
         return out
 
-    @property
-    def surfaces(self) -> tuple[str, ...]:
-        return (self.name,)
-
 
 def road(name: str, *, jump_at: float = 20.0) -> Road:
     """Preset roads: ``dry``, ``wet``, ``snow``, ``ice``, or ``mu-jump`` (dry, then ice
