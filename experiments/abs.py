@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers.manoeuvre import CruiseThenBrake
+from estimators.build import DEFAULT_ESTIMATOR_TYRE, ESTIMATOR_TYRES
 from tyremodels.catalog import TYRES
 from tyremodels.contact import contact_inputs
 from tyremodels.protocol import steady_forces
@@ -32,7 +33,7 @@ from vehicle.params import QuarterCarParams
 from vehicle.roads import Road
 
 from . import closed_loop
-from .components import BRAKING_CONTROLLERS, ESTIMATORS
+from .components import BRAKING_CONTROLLERS, ESTIMATORS, estimator_tyre
 from .config import Config, option
 from .nmpc import MpcConfig
 from .scenario import SENSOR_SETS, PlantConfig, RoadConfig, quarter_car_setup
@@ -57,6 +58,10 @@ class AbsConfig(Config):
     road: RoadConfig = option(RoadConfig(), "road preset or friction profile")
     controller: str = option("pi", "braking controller", choices=lambda: BRAKING_CONTROLLERS)
     estimator: str = option("reference-speed", "speed estimator (truth = oracle)", choices=lambda: ESTIMATORS)
+    estimator_tyre: str = option("auto", "tyre model inside a model-based estimator (ekf, ukf); auto: the "
+                                 "NMPC's prediction tyre with --controller mpc (the NMPC reads the "
+                                 f"estimator's tyre states), else {DEFAULT_ESTIMATOR_TYRE}",
+                                 choices=("auto", *ESTIMATOR_TYRES))
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
@@ -228,6 +233,7 @@ def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: floa
         "controller": cfg.controller,
         "estimator": cfg.estimator,
         "estimator_is_oracle": ESTIMATORS[cfg.estimator].oracle,
+        "estimator_tyre": estimator_tyre(cfg) if cfg.estimator in ("ekf", "ukf") else None,
         "tyre": cfg.tyre,
         "tyre_model": tyre.name,
         "road": cfg.road.label,

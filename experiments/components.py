@@ -57,15 +57,30 @@ def _truth(ctx: Context):
     return TruthSpeed("v", ctx.dt, ctx.model.outputs)
 
 
+def estimator_tyre(config) -> str:
+    """The tyre inside a model-based estimator for an experiment's configuration: its
+    ``estimator_tyre``; ``auto`` (or none) is the braking NMPC's prediction tyre when the
+    controller is ``mpc`` (the NMPC starts its prediction from the estimator's tyre
+    states, so both must know the same tyre), else the default of :mod:`estimators.build`."""
+    from estimators.build import DEFAULT_ESTIMATOR_TYRE
+
+    kind = getattr(config, "estimator_tyre", "auto")
+    if kind != "auto":
+        return kind
+    if getattr(config, "controller", None) == "mpc" and getattr(config, "mpc", None) is not None:
+        return config.mpc.tyre
+    return DEFAULT_ESTIMATOR_TYRE
+
+
 def _filter_args(ctx: Context):
     """(nominal vehicle with the estimator tyre, tuning) of a friction filter: the tyre
     from the experiment's ``estimator_tyre`` if it has one, the period a multiple of the
     plant period (1 ms quarter car, 2 ms single track)."""
-    from estimators.build import DEFAULT_ESTIMATE, DEFAULT_ESTIMATOR_TYRE, with_tyre
+    from estimators.build import DEFAULT_ESTIMATE, with_tyre
     from estimators.friction_filter import FilterTuning
     from vehicle.quarter_car import QuarterCar
 
-    kind = getattr(ctx.config, "estimator_tyre", DEFAULT_ESTIMATOR_TYRE)
+    kind = estimator_tyre(ctx.config)
     model = with_tyre(ctx.model, kind)
     base = 1e-3 if isinstance(model, QuarterCar) else 2e-3
     period = max(round(base / ctx.dt), 1) * ctx.dt
