@@ -22,9 +22,11 @@ Per update (period ``FilterTuning.period``; the closed loop calls it every perio
    NIS ``nu^2/S`` exceeds ``gate`` (``gated``), and flag a sensor silent for 3 periods
    (``dropout``);
    after ``reinflate_after`` consecutive gated readings of a channel the filter has lost
-   it: the model-state covariance is re-inflated to its prior and the
+   it: the model-state covariance is re-inflated to its prior (the speed over ground
+   keeps its variance: a lost wheel channel does not say the speed is wrong), the
    variance of the state the channel reads to four times its last squared innovation
-   (``reinflate``), so that the measurements are accepted again;
+   and, while theta is active, theta's to ``jump_sigma^2`` (``reinflate``), so that the
+   measurements are accepted again and explained by the friction level;
 5. **schedule of theta and the parameters**: the excitation ``e``
    (:mod:`estimators.filter_model`) is judged at a low plausible friction level
    ``theta - 2 sigma_theta`` (on an unknown road a small slip may already be near the
@@ -43,8 +45,9 @@ Per update (period ``FilterTuning.period``; the closed loop calls it every perio
    gain is scaled down: still a valid gain for the Joseph form), so that the first,
    strongly nonlinear updates at the onset of sliding do not overshoot;
 6. **jump detector**: a reading that fails the gate while theta is active is a surprise:
-   theta's variance is raised to at least ``jump_sigma^2``, the tyre and wheel-speed
-   states to their prior variance, and the readings of the instant are taken again; the
+   theta's variance is raised to at least ``jump_sigma^2``, the tyre states to
+   ``jump_tyre_scale^2`` times their prior variance, the wheel speeds to their prior,
+   and the readings of the instant are taken again; the
    mean NIS of all channels over ``jump_window`` above ``jump_nis`` while theta is active
    does the same for theta and the tyre states; then it waits ``jump_holdoff``;
 7. **divergence**: a covariance that is not finite or not positive definite, or a mean
@@ -114,6 +117,10 @@ class FilterTuning:
     jump_window, jump_nis, jump_sigma, jump_holdoff : jump detector: window (s), mean-NIS
         threshold (-), theta's 1-sigma is raised to at least ``jump_sigma`` (-), no new
         trigger for ``jump_holdoff`` (s)
+    jump_tyre_scale : the tyre states' 1-sigma after a jump, in units of their prior (-):
+        a friction jump moves the deflections and forces across their range (about 3 mm,
+        1 kN), and the accelerometer, the direct witness of the force drop, must not be
+        gated then (it would leave the speed integrating the old force)
     divergence_window, divergence_nis : divergence detector: window (s), threshold (-)
     """
 
@@ -138,6 +145,7 @@ class FilterTuning:
     jump_nis: float = 15.0
     jump_sigma: float = 0.3
     jump_holdoff: float = 0.06
+    jump_tyre_scale: float = 10.0
     divergence_window: float = 0.5
     divergence_nis: float = 40.0
     param_sigma: dict = field(default_factory=lambda: dict(PARAM_SIGMA))
@@ -229,6 +237,7 @@ class FrictionFilter:
         self._limit = (self.i_theta, self.tuning.theta_step)
         self._i_tyre = [i for i, n in enumerate(S.names[: fm.n_model]) if "." in n]
         self._i_wheel = [i for i, n in enumerate(S.names[: fm.n_model]) if n.startswith("omega")]
+        self._i_speed = [i for i, n in enumerate(S.names[: fm.n_model]) if n in ("v", "vx", "vy")]
         self._q_base, self._p0 = self._noise()
         self._make_core()
         self.reset(0.0)
@@ -531,7 +540,9 @@ class FrictionFilter:
         i = self.i_theta
         P[i, i] = max(P[i, i], self.tuning.jump_sigma**2)
         # the tyre states were consistent with the old friction: reopen them too
-        for j in self._i_tyre + (self._i_wheel if wheels else []):
+        for j in self._i_tyre:
+            P[j, j] = max(P[j, j], self._p0[j] * self.tuning.jump_tyre_scale**2)
+        for j in self._i_wheel if wheels else []:
             P[j, j] = max(P[j, j], self._p0[j])
         self._set(self.x, P)
         self.counts["jumps"] += 1
@@ -544,6 +555,10 @@ class FrictionFilter:
         P = self.P.copy()
         i = self._i_model
         d = np.maximum(np.diag(P)[i], self._p0[i])
+        # the speed over ground is not what a lost wheel or force channel says is wrong: it
+        # keeps its variance (reopening it lets the wheel-speed surprise of a friction drop
+        # move the speed, an offset that stays near the peak where the slip is not observable)
+        d[self._i_speed] = np.diag(P)[i][self._i_speed]
         out = self.fm.channels[k].output
         if out in self.fm.states.names[: self.fm.n_model]:
             j = self.fm.states.index(out)
@@ -551,6 +566,10 @@ class FrictionFilter:
         P[np.ix_(i, i)] = np.diag(d)
         P[i[:, None], self.fm.n_model:] = 0.0
         P[self.fm.n_model:, i] = 0.0
+        if self.theta_active:
+            # while the tyre slides a lost channel is a friction surprise: theta reopens too
+            j = self.i_theta
+            P[j, j] = max(P[j, j], self.tuning.jump_sigma**2)
         self._set(self.x, P)
         self.counts["reinflations"] += 1
         self._flags.add("reinflate")

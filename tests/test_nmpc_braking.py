@@ -219,9 +219,29 @@ def test_injected_failures_give_the_fallback_and_the_stop_completes():
     assert not np.any((slip > 0.9) & (v > 15 / 3.6))
 
 
+def test_nmpc_with_the_ekf_in_the_loop_stops_within_2_percent_of_the_optimal_bound():
+    """Issue 9 Sect. 5 at reduced size: the EKF (realistic sensors, the NMPC's Case II tyre
+    by ``estimator_tyre = auto``) in the loop, 15 m/s dry: at most 1.02x the optimal-stop
+    bound, no lock above 15 km/h, and shorter than the rule ABS and the slip PI with the
+    production reference speed. The full-size runs (30 m/s, three roads, the PDE plant,
+    the perturbed plants) are in docs/nmpc.md."""
+    s = _mpc_run(initial_speed_mps=15.0, estimator="ekf", sensors="realistic")
+    assert s["estimator_tyre"] == "lumped" and not s["estimator_is_oracle"]
+    assert s["reached_standstill"] and s["wheel_lock_time_s"] == 0.0
+    assert 1.0 <= s["distance_over_optimal"] <= 1.02
+    assert s["solver_failures"] == 0
+    for base in ("pi", "rule"):
+        b = run(AbsConfig(controller=base, initial_speed_mps=15.0, optimal_bound=False), log=lambda *a: None)
+        assert s["stopping_distance_m"] < b["stopping_distance_m"], base
+
+
 def test_nmpc_refuses_an_estimator_without_the_state_it_reads():
     with pytest.raises(ValueError, match="reference-speed.*does not provide"):
         run(AbsConfig(controller="mpc", initial_speed_mps=10.0, optimal_bound=False), log=lambda *a: None)
+    # an EKF predicting with another tyre than the NMPC has no wheel.Fx: refused before the run
+    with pytest.raises(ValueError, match="ekf.*does not provide.*wheel.Fx"):
+        run(AbsConfig(controller="mpc", estimator="ekf", estimator_tyre="lumped-case1",
+                      initial_speed_mps=10.0, optimal_bound=False), log=lambda *a: None)
 
 
 def test_bad_mpc_options_are_one_line_errors():
