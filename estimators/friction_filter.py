@@ -289,7 +289,8 @@ class FrictionFilter:
         self._n_steps = 0
         self._held_now = None
         self.braking = False
-        self.counts = {"gated": 0, "nan": 0, "stuck": 0, "jumps": 0, "resets": 0, "reinflations": 0,
+        self.counts = {"gated": 0, "nan": 0, "stuck": 0, "repeats": 0, "jumps": 0, "resets": 0,
+                       "reinflations": 0,
                        "accepted": 0}
         self._jump_hold = -math.inf
         self.last_nis = math.nan
@@ -344,6 +345,13 @@ class FrictionFilter:
                     continue
                 tv = m.t_valid if m.t_valid is not None else m.t
                 last, last_tv = self._last_value.get(k, (None, None))
+                if m.t_valid is not None and v == last and tv == last_tv:
+                    # the same reading of the same instant again (an encoder without a new
+                    # edge): no new information; used twice it would count the edge twice
+                    # (after a re-inflation it collapsed theta's variance with a zero
+                    # innovation, at a friction level that was still wrong)
+                    self.counts["repeats"] += 1
+                    continue
                 if v != last:
                     self._repeat[k] = 0
                     self._stuck_ref[k] = None
