@@ -316,7 +316,10 @@ def plots(traj, cfg: AbsConfig, tyre, rd: Road, save):
         ax[3].plot(t, traj.array("act.T_b"), label="applied")
         ax[3].set_ylabel("brake torque (N m)")
         ax[3].legend()
-        ax[4].plot(t, traj.array("p.theta"))
+        ax[4].plot(t, traj.array("p.theta"), label="true")
+        if traj.has("est.theta"):  # a friction estimator in the loop
+            ax[4].plot(t, traj.array("est.theta"), "--", lw=0.8, label=f"estimate ({cfg.estimator})")
+            ax[4].legend()
         ax[4].set_ylabel(r"road friction $\theta$ (-)")
         for a in ax:
             a.axvline(cfg.cruise_s, color="0.5", lw=0.6, ls=":")

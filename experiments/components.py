@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from controllers.abs import NoABS, RuleBasedABS, SlipPI
 from estimators.reference_speed import ReferenceSpeed, TruthSpeed
 
@@ -160,6 +162,41 @@ def _truth_dead_reckoning(ctx: Context):
     return DeadReckoning(_VelocitiesOnly(TruthStateSingleTrack(ctx.dt)), start)
 
 
+def _ekf_dead_reckoning(ctx: Context):
+    from estimators.truth_state_single_track import DeadReckoning
+
+    start = getattr(ctx.config, "start_pose", lambda: (0.0, 0.0, 0.0))()
+    return DeadReckoning(_ekf(ctx), start)
+
+
+def _ekf_true_pose(ctx: Context):
+    return _TruePose(_ekf(ctx))
+
+
+class _TruePose:
+    """Any single-track estimator with the pose ``X, Y, psi`` replaced by the truth: a
+    localisation oracle (the sensors model no GNSS position or lane camera), labelled as
+    such; velocities, yaw rate and theta stay the estimator's."""
+
+    def __init__(self, inner):
+        self.inner, self.name, self.period, self.oracle = inner, f"{inner.name}+true-pose", inner.period, True
+        self.estimates = inner.estimates
+        self._idx = [inner.estimates.index(n) for n in ("X", "Y", "psi")]
+
+    def reset(self, t0=0.0, x_true=None):
+        self.inner.reset(t0, x_true)
+
+    def update(self, t, measurements, u_applied=None, truth=None):
+        from vehicle.blocks import Estimate
+        from vehicle.single_track import BODY
+
+        e = self.inner.update(t, measurements, u_applied, None)
+        vals, sig = np.array(e.values, dtype=float), np.array(e.sigma, dtype=float)
+        for i, n in zip(self._idx, ("X", "Y", "psi"), strict=True):
+            vals[i], sig[i] = float(truth.x[BODY.index(n)]), 0.0
+        return Estimate(e.t, vals, sig, e.status, e.info)
+
+
 class _VelocitiesOnly:
     """The truth oracle without the pose (for dead reckoning on top of it)."""
 
@@ -188,6 +225,12 @@ SINGLE_TRACK_ESTIMATORS: dict[str, Component] = {
                              _truth_state, oracle=True),
     "truth-dead-reckoning": Component("ORACLE velocities and friction level; pose integrated from them",
                                       _truth_dead_reckoning, oracle=True),
+    "ekf-dead-reckoning": Component("the single-track friction EKF (velocities, yaw rate, theta from the "
+                                    "encoders and the IMU); pose integrated from its estimates",
+                                    _ekf_dead_reckoning),
+    "ekf-true-pose": Component("the single-track friction EKF for velocities, yaw rate and theta; "
+                               "ORACLE pose (localisation: no GNSS position or lane camera is modelled)",
+                               _ekf_true_pose, oracle=True),
 }
 
 

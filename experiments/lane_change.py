@@ -218,8 +218,10 @@ def metrics(traj, cfg: LaneChangeConfig, loop, setup, course, rd, reason: str, s
         "controller": cfg.controller,
         "estimator": cfg.estimator,
         "estimator_is_oracle": bool(ests.oracle),
-        "localisation": ("ORACLE (true pose)" if cfg.estimator == "truth-state"
+        "localisation": ("ORACLE (true pose)" if cfg.estimator in ("truth-state", "ekf-true-pose")
                          else "dead reckoning from the estimated velocities and yaw rate"),
+        "velocities_and_theta": ("ORACLE (truth)" if cfg.estimator.startswith("truth")
+                                 else f"estimated ({cfg.estimator})"),
         "tyre": cfg.tyre,
         "road": cfg.road.label,
         "theta": float(rd.theta[0]),

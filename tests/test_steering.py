@@ -360,3 +360,24 @@ def test_dead_reckoning_component_replaces_only_the_pose():
         e = est.update(k * 1e-3, [], None, Truth(k * 1e-3, xv, PARAMS.defaults, np.zeros(7)))
     assert e.values[est.estimates.index("X")] == pytest.approx(cfg.start_pose()[0] + 1.0, abs=1e-9)
     assert e.values[est.estimates.index("vx")] == 10.0
+
+
+def test_lane_change_with_the_ekf_in_the_loop_tracks_like_the_truth_state():
+    """The single-track EKF (realistic encoders and IMU) gives the steering controller its
+    velocities, yaw rate and theta; the pose comes from the labelled localisation oracle.
+    LQR at 14 m/s on dry road: no cone, the same tracking as with the truth-state oracle
+    (lateral error within 0.03 m), and the estimated lateral velocity and yaw rate close
+    to the truth over the whole run."""
+    from experiments.lane_change import LaneChangeConfig, run
+
+    base = dict(controller="lqr", entry_speed_mps=14.0)
+    s = run(LaneChangeConfig(estimator="ekf-true-pose", **base), None, log=lambda *a: None)
+    ref = run(LaneChangeConfig(estimator="truth-state", **base), None, log=lambda *a: None)
+    assert s["completed"] and s["cones_hit"] == 0
+    assert s["estimator_is_oracle"] and s["localisation"] == "ORACLE (true pose)"
+    assert s["velocities_and_theta"] == "estimated (ekf-true-pose)"
+    assert abs(s["max_lateral_error_m"] - ref["max_lateral_error_m"]) < 0.03
+    traj = s["_trajectory"]
+    for n, tol in (("vy", 0.05), ("r", 0.02)):
+        err = traj.array(f"est.{n}") - traj.array(f"x.{n}")
+        assert np.sqrt(np.mean(err**2)) < tol, n
