@@ -128,22 +128,23 @@ def simulate(cfg: AbsConfig, progress=None):
 
 
 # -- steady curves and the ideal bound --------------------------------------------------------
-def steady_mu(tyre, v: float, theta: float, slips=None, Fz: float = 3000.0):
-    """Steady |Fx| / Fz of any tyre versus braking slip at vehicle speed v (m/s)."""
+def steady_mu(tyre, v: float, theta: float, slips=None, Fz: float = 3000.0, stiffness: float = 1.0):
+    """Steady |Fx| / Fz of any tyre versus braking slip at vehicle speed v (m/s) (tread
+    stiffness scale ``stiffness``, the plant parameter)."""
     if slips is None:
         slips = np.concatenate([np.linspace(0.002, 0.3, 150), np.linspace(0.31, 1.0, 70)])
-    mu = [-steady_forces(tyre, contact_inputs(v * (1 - s), v * s, 0.0, 0.0, Fz, theta))[0] / Fz
+    mu = [-steady_forces(tyre, contact_inputs(v * (1 - s), v * s, 0.0, 0.0, Fz, theta, stiffness))[0] / Fz
           for s in slips]
     return np.asarray(slips, dtype=float), np.asarray(mu)
 
 
-def peak_mu(tyre, v: float, theta: float, Fz: float = 3000.0) -> tuple[float, float]:
+def peak_mu(tyre, v: float, theta: float, Fz: float = 3000.0, stiffness: float = 1.0) -> tuple[float, float]:
     """(peak of the steady |Fx| / Fz over braking slip, its slip) at speed v: a coarse scan
     refined around its maximum."""
-    s, mu = steady_mu(tyre, v, theta, np.linspace(0.01, 1.0, 45), Fz)
+    s, mu = steady_mu(tyre, v, theta, np.linspace(0.01, 1.0, 45), Fz, stiffness)
     k = int(np.argmax(mu))
     lo, hi = s[max(k - 1, 0)], s[min(k + 1, s.size - 1)]
-    s2, mu2 = steady_mu(tyre, v, theta, np.linspace(lo, hi, 25), Fz)
+    s2, mu2 = steady_mu(tyre, v, theta, np.linspace(lo, hi, 25), Fz, stiffness)
     s_all, mu_all = np.concatenate([s, s2]), np.concatenate([mu, mu2])
     order = np.argsort(s_all)
     s_all, mu_all = s_all[order], mu_all[order]
@@ -152,13 +153,16 @@ def peak_mu(tyre, v: float, theta: float, Fz: float = 3000.0) -> tuple[float, fl
     return peak, float(s_all[np.argmax(mu_all >= peak * (1 - 1e-6))])
 
 
-def ideal_stopping_distance(tyre, qp: QuarterCarParams, v0: float, rd: Road, n_speeds: int = 12) -> float:
+def ideal_stopping_distance(tyre, qp: QuarterCarParams, v0: float, rd: Road, n_speeds: int = 12,
+                            stiffness: float = 1.0) -> float:
     """Braking at the peak of the steady curve all the way, with the same resistances:
     ``x = int_0^v0 m v / (mu_peak(v) F_z + F_roll + F_aero(v)) dv`` (m), the integral
     following the distance travelled over a road with friction changes.  mu_peak(v) is
-    evaluated on ``n_speeds`` speeds and interpolated."""
+    evaluated on ``n_speeds`` speeds and interpolated; ``qp`` and ``stiffness`` are the
+    plant's (a perturbed load scales ``m`` and ``F_z`` together)."""
     v_nodes = np.linspace(min(0.2, 0.5 * v0), v0, n_speeds)
-    table = {th: np.array([peak_mu(tyre, v, th, qp.Fz)[0] for v in v_nodes]) for th in set(rd.theta)}
+    table = {th: np.array([peak_mu(tyre, v, th, qp.Fz, stiffness)[0] for v in v_nodes])
+             for th in set(rd.theta)}
     x = 0.0
     v_grid = np.linspace(v0, 0.0, 400)
     for v_hi, v_lo in zip(v_grid[:-1], v_grid[1:], strict=True):
@@ -180,7 +184,9 @@ def braking_part(traj, onset: float) -> np.ndarray:
 
 def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: float | None = None) -> dict:
     """Metrics of the braking part of a run (from the brake onset)."""
-    qp = QuarterCarParams()
+    # the plant's own parameters (the [plant] table): the bound of the car that brakes
+    qp = QuarterCarParams(m=QuarterCarParams().m * cfg.plant.load_scale)
+    c0 = cfg.plant.tread_stiffness_scale
     b = braking_part(traj, cfg.cruise_s)
     t, x, v = traj.array("t")[b] - cfg.cruise_s, traj.array("x.x")[b], traj.array("x.v")[b]
     x_onset, v_onset = float(x[0]), float(v[0])
@@ -192,11 +198,11 @@ def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: floa
     stop_t = float(t[-1] + v[-1] / a_end)
     v0 = cfg.initial_speed_mps
     th0 = rd.theta_at(x_onset)
-    mu_pk, s_pk = peak_mu(tyre, v0, th0, qp.Fz)
-    locked = float(steady_mu(tyre, v0, th0, [1.0], qp.Fz)[1][0])
+    mu_pk, s_pk = peak_mu(tyre, v0, th0, qp.Fz, c0)
+    locked = float(steady_mu(tyre, v0, th0, [1.0], qp.Fz, c0)[1][0])
     road_ahead = Road(tuple(rd.theta[rd.segment(x_onset):]),
                       (0.0,) + tuple(a - x_onset for a in rd.at_m[rd.segment(x_onset) + 1:]), rd.name)
-    ideal = ideal_stopping_distance(tyre, qp, v_onset, road_ahead)
+    ideal = ideal_stopping_distance(tyre, qp, v_onset, road_ahead, stiffness=c0)
     if cfg.optimal_bound:
         from .optimal_stop import abs_bound
 
@@ -270,7 +276,8 @@ def friction_drops(traj, cfg: AbsConfig, tyre, braking) -> list[dict]:
     for k in np.nonzero(th[1:] < th[:-1] - 1e-12)[0] + 1:
         if v[k] < 2.5:
             continue
-        target = peak_mu(tyre, float(v[k]), float(th[k]), QuarterCarParams().Fz)[1]
+        target = peak_mu(tyre, float(v[k]), float(th[k]), QuarterCarParams().Fz * cfg.plant.load_scale,
+                         cfg.plant.tread_stiffness_scale)[1]
         after = slice(k, None)
         active = v[after] > 2.5
         s_after = slip[after][active]
