@@ -22,8 +22,7 @@ Per update (period ``FilterTuning.period``; the closed loop calls it every perio
    NIS ``nu^2/S`` exceeds ``gate`` (``gated``), and flag a sensor silent for 3 periods
    (``dropout``);
    after ``reinflate_after`` consecutive gated readings of a channel the filter has lost
-   it: the model-state covariance is re-inflated to its prior (the speed over ground
-   keeps its variance: a lost wheel channel does not say the speed is wrong), the
+   it: the model-state covariance is re-inflated to its prior, the
    variance of the state the channel reads to four times its last squared innovation
    and, while theta is active, theta's to ``jump_sigma^2`` (``reinflate``), so that the
    measurements are accepted again and explained by the friction level;
@@ -237,7 +236,6 @@ class FrictionFilter:
         self._limit = (self.i_theta, self.tuning.theta_step)
         self._i_tyre = [i for i, n in enumerate(S.names[: fm.n_model]) if "." in n]
         self._i_wheel = [i for i, n in enumerate(S.names[: fm.n_model]) if n.startswith("omega")]
-        self._i_speed = [i for i, n in enumerate(S.names[: fm.n_model]) if n in ("v", "vx", "vy")]
         self._q_base, self._p0 = self._noise()
         self._make_core()
         self.reset(0.0)
@@ -563,10 +561,6 @@ class FrictionFilter:
         P = self.P.copy()
         i = self._i_model
         d = np.maximum(np.diag(P)[i], self._p0[i])
-        # the speed over ground is not what a lost wheel or force channel says is wrong: it
-        # keeps its variance (reopening it lets the wheel-speed surprise of a friction drop
-        # move the speed, an offset that stays near the peak where the slip is not observable)
-        d[self._i_speed] = np.diag(P)[i][self._i_speed]
         out = self.fm.channels[k].output
         if out in self.fm.states.names[: self.fm.n_model]:
             j = self.fm.states.index(out)
