@@ -385,3 +385,23 @@ register(Command("bench-mpc", "benchmark: braking NMPC solve times in closed loo
                              "stop, and do-mpc with IPOPT on the identical OCP at states of that stop "
                              "after checking both reach the same optimum; writes bench_mpc.json. do-mpc "
                              "is an optional extra: pip install -e '.[bench]'."))
+
+
+# -- issue 10 section 1: the closed-loop tyre-model comparison -----------------------------------
+def _compare_closed_loop(cfg, rundir, log, progress=None):
+    from . import compare_closed_loop
+
+    return compare_closed_loop.run(cfg, rundir, log, progress)
+
+
+from .compare_closed_loop import CompareConfig  # noqa: E402
+
+register(Command(
+    "compare-closed-loop",
+    "the same closed loop with each plant tyre, and with each tyre inside the controller/estimator",
+    CompareConfig, _compare_closed_loop, closed_loop=True, default_out="results/compare-closed-loop",
+    description="Runs an abs, estimate or lane-change scenario with each plant tyre (the distributed PDE is "
+                "the reference) and, on the PDE plant, with each tyre model inside the model-based "
+                "controller and estimator; each run is a complete run folder under DIR/runs; writes "
+                "comparison.csv/.md (metric differences against the PDE-plant run), summary.json (the "
+                "table and which model is closest) and overlay plots (docs/closed-loop-comparison.md)."))

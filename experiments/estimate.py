@@ -529,4 +529,5 @@ def run(cfg: EstimateConfig, rundir=None, log=print, progress=None) -> dict:
         if cfg.runs > 1:
             plot_runs(kept, cfg, rundir.save_figure)
         rundir.write_json("summary.json", summary)
+    summary["_trajectory"] = first[0]  # the (first) run's trajectory, as abs and lane-change return it
     return summary
