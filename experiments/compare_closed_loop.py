@@ -461,7 +461,8 @@ def markdown(summary: dict) -> str:
     mets = METRICS[exp]
     lines = [f"# Closed-loop tyre-model comparison: {exp}", "",
              f"Scenario: {summary['scenario']}.  Reference: the run `{summary['reference_run']}` "
-             f"(plant `{REFERENCE}`, model `{summary['reference_model']}`).  Differences are run minus "
+             f"(plant `{REFERENCE}`, model `{summary['reference_model'] or 'none inside the blocks'}`).  "
+             "Differences are run minus "
              "reference; `-`: not defined for that run.", ""]
     for axis, title in (("plant", "Plant axis (same controller and estimator; plant tyre varies)"),
                         ("model", "Model axis (PDE plant; tyre inside the controller/estimator varies)")):
@@ -504,7 +505,8 @@ def markdown(summary: dict) -> str:
 
 # -- plots -----------------------------------------------------------------------------------
 def _style(name: str, ref: bool):
-    return dict(color="k", lw=1.6, zorder=5) if ref else dict(lw=0.9)
+    # the reference wide and light underneath, so that runs on top of it stay visible
+    return dict(color="k", lw=2.6, alpha=0.35, zorder=1) if ref else dict(lw=0.9, zorder=3)
 
 
 def plot_axis(experiment: str, axis: str, entries: list[tuple[str, dict, bool]], cfg, course, save,
