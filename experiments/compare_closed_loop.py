@@ -29,7 +29,8 @@ Metrics (beyond each experiment's own, see its module):
   which has no bound), ``slip_rms_about_optimum`` (RMS of the braking slip about the plant
   tyre's own steady optimum slip at the current speed and friction level, above 2.5 m/s and
   from 0.2 s after the onset, the window of the ``abs`` metric ``slip_rms_error``),
-  ``max_slip`` (the largest braking slip above 2.5 m/s), ``slip_history_rms_diff`` (RMS of
+  ``max_slip`` (the largest braking slip above 15 km/h, where UN ECE R13-H forbids wheel
+  lock; below it the slip of a stopping wheel is not informative), ``slip_history_rms_diff`` (RMS of
   the slip time history minus the reference run's, over their common braking time above
   2.5 m/s), and with a model-based estimator its ``theta_rmse`` during the stop;
 * ``estimate``: time to within 0.05 of theta, theta RMSE, final estimate, speed RMSE,
@@ -51,6 +52,7 @@ import numpy as np
 
 from tyremodels.catalog import TYRES
 
+from .abs import LOCK_SPEED
 from .config import Config, ConfigError, option, to_toml
 from .scenario import RoadConfig
 
@@ -255,7 +257,7 @@ METRICS = {
             ("distance_over_optimal", "distance / optimal-stop bound (-)"),
             ("slip_rms_about_optimum", "slip RMS about the plant optimum (-)"),
             ("slip_rms_error", "slip RMS about the PI target (-)"),
-            ("max_slip", "peak slip (-)"),
+            ("max_slip", "peak slip above 15 km/h (-)"),
             ("optimum_slip_v0", "plant optimum slip at V0 (-)"),
             ("slip_history_rms_diff", "slip history RMS diff to ref (-)"),
             ("theta_rmse", "theta RMSE during the stop (-)"),
@@ -316,11 +318,12 @@ def _keep_abs(summary, run: Run, cfg) -> tuple[dict, dict]:
     theta = traj.array("p.theta")[b]
     active = v > SLIP_SPEED
     m = active & (t > SLIP_SETTLE_S)
+    regulated = v > LOCK_SPEED
     s_opt = _optimum_slip(run.plant, cfg.n_cells, v[m], theta[m])
     vals = {k: _num(summary.get(k)) for k in ("stopping_distance_m", "distance_over_optimal",
                                               "speed_estimate_rmse_mps", "slip_rms_error")}
     vals["slip_rms_about_optimum"] = float(np.sqrt(np.mean((slip[m] - s_opt) ** 2))) if m.any() else None
-    vals["max_slip"] = float(np.max(slip[active])) if active.any() else None
+    vals["max_slip"] = float(np.max(slip[regulated])) if regulated.any() else None
     vals["optimum_slip_v0"] = _num(summary.get("peak_slip"))
     th_est = traj.array("est.theta")[b] if traj.has("est.theta") else None
     vals["theta_rmse"] = (float(np.sqrt(np.nanmean((th_est[active] - theta[active]) ** 2)))
