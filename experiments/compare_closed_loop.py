@@ -427,9 +427,13 @@ def answer(rows: list[dict], metrics: tuple[str, ...]) -> dict:
         if "lumped" in d:
             others = {t: d[t] for t in ("lumped-rigid", "magic-formula") if t in d}
             if others:
-                compliance[k] = {"abs_diff": {"lumped": d["lumped"], **others},
-                                 "lumped_closer_than": {t: d["lumped"] < v for t, v in others.items()},
-                                 "lumped_closest_of_these": all(d["lumped"] < v for v in others.values())}
+                rank = {t: "closer" if d["lumped"] < v else "tie" if d["lumped"] == v else "farther"
+                        for t, v in others.items()}
+                ties = all(r == "tie" for r in rank.values())
+                compliance[k] = {"abs_diff": {"lumped": d["lumped"], **others}, "lumped_vs": rank,
+                                 # None: all equally close (e.g. no cone hit by any of them)
+                                 "lumped_closest_of_these": None if ties else
+                                 all(r != "farther" for r in rank.values())}
 
     def spread(rs):
         out = {}
@@ -497,7 +501,7 @@ def markdown(summary: dict) -> str:
     if ans["carcass_compliance"]:
         lines += ["## Carcass compliance", "",
                   "|metric | abs. diff lumped | abs. diff lumped-rigid | abs. diff magic-formula | "
-                  "lumped closest |", "|---|---|---|---|---|"]
+                  "lumped closest (- : all tied) |", "|---|---|---|---|---|"]
         for k, c in ans["carcass_compliance"].items():
             d = c["abs_diff"]
             lines.append(f"| {k} | {_fmt(d.get('lumped'))} | {_fmt(d.get('lumped-rigid'))} | "
@@ -671,10 +675,11 @@ def run(cfg: CompareConfig, rundir=None, log=print, progress=None) -> dict:
                "answer": answer(rows, tuple(k for k in mets if k not in NOT_ANSWER))}
     ca = summary["answer"]["carcass_compliance"]
     if ca:
-        n = sum(c["lumped_closest_of_these"] for c in ca.values())
-        others = "/".join(next(iter(ca.values()))["lumped_closer_than"])
-        log(f"[compare] lumped (carcass compliance) closer to the PDE plant than {others} on {n} of "
-            f"{len(ca)} metrics")
+        n = sum(c["lumped_closest_of_these"] is True for c in ca.values())
+        n_tie = sum(c["lumped_closest_of_these"] is None for c in ca.values())
+        others = "/".join(next(iter(ca.values()))["lumped_vs"])
+        log(f"[compare] lumped (carcass compliance) at least as close to the PDE plant as {others} on {n} "
+            f"of {len(ca)} metrics ({n_tie} ties)")
     if rundir is not None:
         rundir.write_table("comparison", pd.DataFrame(rows))
         rundir.write_text("comparison.md", markdown(summary))

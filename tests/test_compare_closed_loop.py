@@ -101,3 +101,20 @@ def test_cli_bad_input_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "nope" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_answer_closest_and_ties():
+    from experiments.compare_closed_loop import answer, difference_rows
+
+    def row(tyre, x, c):
+        return {"axis": "plant", "plant_tyre": tyre, "model_tyre": "-", "status": "ok", "x": x, "cones": c}
+
+    rows = [row(REFERENCE, 10.0, 0.0), row("lumped", 10.1, 0.0), row("lumped-rigid", 9.7, 0.0),
+            row("magic-formula", 11.0, 0.0)]
+    rows = difference_rows(rows, rows[0], ("x", "cones"))
+    a = answer(rows, ("x", "cones"))
+    assert a["closest_plant_tyre"]["x"] == ["lumped"]
+    assert a["carcass_compliance"]["x"]["lumped_vs"] == {"lumped-rigid": "closer", "magic-formula": "closer"}
+    assert a["carcass_compliance"]["x"]["lumped_closest_of_these"] is True
+    assert a["carcass_compliance"]["cones"]["lumped_closest_of_these"] is None  # all tied
+    assert a["plant_axis_spread"]["x"] == pytest.approx(1.3)
