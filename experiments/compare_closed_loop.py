@@ -230,8 +230,8 @@ class CompareConfig(Config):
 
     def claim(self, summary: dict) -> list[str]:
         """Every run completed; the reference row has zero differences; the lumped Case II
-        plant stops within 1 % of the PDE plant (measured: 0.01 % at 15 and 30 m/s, dry,
-        with the PI; docs/closed-loop-comparison.md)."""
+        plant stops within 1 % of the PDE plant (measured: 0.30 % in this configuration, whose
+        PDE has only 20 cells; 0.014 % at 30 m/s with 100 cells; docs/closed-loop-comparison.md)."""
         bad = []
         failed = [r["run"] for r in summary["rows"] if r["status"] != "ok"]
         if failed:
