@@ -556,7 +556,7 @@ def plot_axis(experiment: str, axis: str, entries: list[tuple[str, dict, bool]],
             f, ax = plt.subplots(3, 1, figsize=(7.5, 6.5), sharex=True)
             ref_line = course.reference
             ax[0].plot(ref_line.x, ref_line.y, color="0.6", ls="--", lw=0.8, label="reference line")
-            ax[0].plot(course.cones[:, 0], course.cones[:, 1], "^", color="tab:orange", ms=3, label="cone")
+            ax[0].plot(course.cones[:, 0], course.cones[:, 1], "^", color="0.35", ms=3, label="cone")
             for lab, h, ref in entries:
                 st = _style(lab, ref)
                 ax[0].plot(h["X"], h["Y"], label=lab, **st)
