@@ -162,7 +162,7 @@ class SteeringNMPC:
         from vehicle.single_track import SingleTrack
 
         cfg = ctx.config
-        p = lugre_passenger_car()
+        p = getattr(ctx, "tyre_params", None) or lugre_passenger_car()
         model = SingleTrack(make_tyre(cfg.mpc_tyre, p), make_tyre(cfg.mpc_tyre, p), ctx.model.p)
         brakes = BrakeParams(T_max=ctx.T_max) if getattr(cfg, "mpc_brakes", False) else None
         return cls(model, course, period=cfg.mpc_stage_s, horizon=cfg.mpc_horizon, substep=cfg.mpc_substep_s,

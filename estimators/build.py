@@ -19,11 +19,12 @@ DEFAULT_ESTIMATE = ("theta", "brake_gain", "load_scale", "stiffness")
 ESTIMATOR_TYRES = ("lumped-case1", "lumped", "lumped-rigid", "magic-formula")
 
 
-def with_tyre(model, kind: str):
-    """The same vehicle (same parameters) with the tyre ``kind`` on every wheel."""
+def with_tyre(model, kind: str, params=None):
+    """The same vehicle (same parameters) with the tyre ``kind`` on every wheel, built from
+    the LuGre parameters ``params`` (default: the passenger car)."""
     if kind not in ESTIMATOR_TYRES:
         raise ValueError(f"estimator tyre {kind!r} is not available; use one of {list(ESTIMATOR_TYRES)}")
-    params = lugre_passenger_car()
+    params = params or lugre_passenger_car()
     if isinstance(model, QuarterCar):
         return QuarterCar(make_tyre(kind, params), model.params_vehicle)
     if isinstance(model, SingleTrack):

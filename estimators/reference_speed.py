@@ -10,7 +10,12 @@ production ABS builds it, and the truth oracle.
   acceleration within ``accel_tol`` of the accelerometer's: free rolling, and the
   pressure-release peaks of ABS cycles) the estimate follows it with rate ``k_stable``
   (1/s) in both directions, and the accelerometer bias is learnt from the same error
-  (rate ``k_bias``), which removes the drift an accelerometer bias causes;
+  (rate ``k_bias``), which removes the drift an accelerometer bias causes; with the brakes
+  released (every applied brake torque below ``T_free``, the inputs ``brake_inputs``) a
+  wheel whose acceleration matches the accelerometer's rolls freely whatever its speed
+  gap, so the window does not apply (otherwise an estimate that drifted more than
+  ``stable_slip`` above the wheels at low speed is never corrected, the slip it implies
+  makes a slip controller keep the brake released, and the car coasts);
 * otherwise a wheel cannot turn faster than the car moves while it brakes, so the
   estimate is raised to the fastest wheel speed ``max_i omega_i R_e`` whenever that is
   higher (during ABS pressure-release phases the wheels spin back up to nearly the
@@ -61,6 +66,10 @@ class ReferenceSpeed:
         Rate (1/s^2) with which the accelerometer bias is learnt from that correction (with
         ``k_stable`` a critically damped loop, time constant 0.2 s), bounded by ``bias_max``
         (m/s^2).
+    brake_inputs : tuple of int
+        Indices of the brake torques in the applied inputs ``u_applied`` (empty: unknown).
+    T_free : float
+        Brake torque (N m) below which a brake counts as released.
     """
 
     name = "reference-speed"
@@ -69,7 +78,8 @@ class ReferenceSpeed:
 
     def __init__(self, wheel_channels, accel_channel, R_e: float, period: float = 1e-3,
                  stable_slip: float = 0.04, accel_tol: float = 3.0, k_stable: float = 10.0,
-                 k_bias: float = 25.0, bias_max: float = 2.0, tau_acc: float = 0.02):
+                 k_bias: float = 25.0, bias_max: float = 2.0, tau_acc: float = 0.02,
+                 brake_inputs: tuple = (), T_free: float = 20.0):
         if not wheel_channels:
             raise ValueError("ReferenceSpeed: at least one wheel-speed channel is needed")
         for name, value in (("R_e", R_e), ("period", period), ("k_stable", k_stable),
@@ -82,6 +92,7 @@ class ReferenceSpeed:
         self.stable_slip, self.accel_tol = stable_slip, accel_tol
         self.k_stable, self.k_bias = k_stable, k_bias
         self.bias_max, self.tau_acc = bias_max, tau_acc
+        self.brake_inputs, self.T_free = tuple(int(i) for i in brake_inputs), float(T_free)
         self.reset(0.0)
 
     def reset(self, t0: float = 0.0, x_true=None) -> None:
@@ -128,8 +139,11 @@ class ReferenceSpeed:
         a = self.ax - self.bias
         v = self.v + a * dt
         status = "predict"
+        released = bool(self.brake_inputs) and u_applied is not None and \
+            all(abs(float(u_applied[i])) < self.T_free for i in self.brake_inputs)
+        window = math.inf if released else self.stable_slip * max(v, 1.0)
         stable = [s for s, acc in zip(speeds, self.wheel_acc.values(), strict=True)
-                  if abs(v - s) <= self.stable_slip * max(v, 1.0) and abs(acc - a) <= self.accel_tol]
+                  if abs(v - s) <= window and abs(acc - a) <= self.accel_tol]
         err = 0.0
         if stable:  # follow a stably rolling wheel both ways
             err = max(stable) - v

@@ -29,6 +29,7 @@ from estimators.build import DEFAULT_ESTIMATOR_TYRE, ESTIMATOR_TYRES
 from tyremodels.catalog import TYRES
 from tyremodels.contact import contact_inputs
 from tyremodels.protocol import steady_forces
+from vehicle import parameter_sets as vehicle_sets
 from vehicle.params import QuarterCarParams
 from vehicle.roads import Road
 
@@ -36,7 +37,16 @@ from . import closed_loop
 from .components import BRAKING_CONTROLLERS, ESTIMATORS, estimator_tyre
 from .config import Config, option
 from .nmpc import MpcConfig
-from .scenario import SENSOR_SETS, PlantConfig, RoadConfig, quarter_car_setup
+from .scenario import (
+    DEFAULT_QUARTER_CAR,
+    SENSOR_SETS,
+    PlantConfig,
+    RoadConfig,
+    quarter_car_of,
+    quarter_car_setup,
+    tyre_params_of,
+    tyre_params_option,
+)
 
 #: Physical range of the initial speed (m/s): above the ABS cut-off region, below the
 #: validated range of the tyre models (100 m/s) with margin.
@@ -63,6 +73,9 @@ class AbsConfig(Config):
                                  f"estimator's tyre states), else {DEFAULT_ESTIMATOR_TYRE}",
                                  choices=("auto", *ESTIMATOR_TYRES))
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
+    tyre_params: str = tyre_params_option()
+    vehicle: str = option(DEFAULT_QUARTER_CAR, "quarter-car parameter set (testbench parameter-sets)",
+                          choices=lambda: vehicle_sets.QUARTER_CAR_SETS)
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
     dt_s: float = option(1e-3, "plant and controller period", unit="s", low=1e-4, high=0.02)
@@ -97,7 +110,8 @@ class AbsConfig(Config):
 # -- building the loop ----------------------------------------------------------------------
 def build(cfg: AbsConfig):
     """(closed loop, plant model, plant tyre, road) of a configuration."""
-    setup = quarter_car_setup(cfg.tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant)
+    setup = quarter_car_setup(cfg.tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant,
+                              vehicle=quarter_car_of(cfg), tyre_params=tyre_params_of(cfg))
     rd = cfg.road.build(cfg.initial_speed_mps)
     # road positions are counted from the brake onset: the car cruises on the first segment
     rd_run = Road(rd.theta, (0.0,) + tuple(a + cfg.initial_speed_mps * cfg.cruise_s for a in rd.at_m[1:]),
@@ -185,7 +199,9 @@ def braking_part(traj, onset: float) -> np.ndarray:
 def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: float | None = None) -> dict:
     """Metrics of the braking part of a run (from the brake onset)."""
     # the plant's own parameters (the [plant] table): the bound of the car that brakes
-    qp = QuarterCarParams(m=QuarterCarParams().m * cfg.plant.load_scale)
+    base = quarter_car_of(cfg)
+    qp = QuarterCarParams(m=base.m * cfg.plant.load_scale, J=base.J, R_e=base.R_e, f_roll=base.f_roll,
+                          rho_CdA=base.rho_CdA)
     c0 = cfg.plant.tread_stiffness_scale
     b = braking_part(traj, cfg.cruise_s)
     t, x, v = traj.array("t")[b] - cfg.cruise_s, traj.array("x.x")[b], traj.array("x.v")[b]
@@ -241,6 +257,8 @@ def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: floa
         "estimator_is_oracle": ESTIMATORS[cfg.estimator].oracle,
         "estimator_tyre": estimator_tyre(cfg) if cfg.estimator in ("ekf", "ukf") else None,
         "tyre": cfg.tyre,
+        "tyre_params": cfg.tyre_params,
+        "vehicle": cfg.vehicle,
         "tyre_model": tyre.name,
         "road": cfg.road.label,
         "sensors": cfg.sensors,
@@ -276,7 +294,7 @@ def friction_drops(traj, cfg: AbsConfig, tyre, braking) -> list[dict]:
     for k in np.nonzero(th[1:] < th[:-1] - 1e-12)[0] + 1:
         if v[k] < 2.5:
             continue
-        target = peak_mu(tyre, float(v[k]), float(th[k]), QuarterCarParams().Fz * cfg.plant.load_scale,
+        target = peak_mu(tyre, float(v[k]), float(th[k]), quarter_car_of(cfg).Fz * cfg.plant.load_scale,
                          cfg.plant.tread_stiffness_scale)[1]
         after = slice(k, None)
         active = v[after] > 2.5

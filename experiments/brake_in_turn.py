@@ -26,14 +26,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from tyremodels.catalog import TYRES
+from vehicle import parameter_sets as vehicle_sets
 from vehicle.course import CurveCourse
-from vehicle.params import SingleTrackParams, SteeringParams
+from vehicle.params import SteeringParams
 
 from . import closed_loop
 from .components import SINGLE_TRACK_ESTIMATORS, Component
 from .config import Config, ConfigError, option
 from .lane_change import MPC_TYRES
-from .scenario import SENSOR_SETS, PlantConfig, RoadConfig, single_track_setup
+from .scenario import (
+    DEFAULT_SINGLE_TRACK,
+    SENSOR_SETS,
+    PlantConfig,
+    RoadConfig,
+    single_track_of,
+    single_track_setup,
+    tyre_params_of,
+    tyre_params_option,
+)
 
 LOCK_SPEED = 15.0 / 3.6
 LOCK_SLIP = 0.9
@@ -80,6 +90,10 @@ class BrakeInTurnConfig(Config):
     estimator: str = option("truth-state", "single-track state estimator (truth = oracle)",
                             choices=lambda: SINGLE_TRACK_ESTIMATORS)
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
+    tyre_params: str = tyre_params_option()
+    vehicle: str = option(DEFAULT_SINGLE_TRACK, "single-track parameter set (testbench parameter-sets; "
+                          "testbench: SingleTrackParams as it is)",
+                          choices=lambda: (DEFAULT_SINGLE_TRACK, *vehicle_sets.SINGLE_TRACK_SETS))
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
     dt_s: float = option(1e-3, "plant period", unit="s", low=1e-4, high=0.01)
@@ -128,7 +142,7 @@ class BrakeInTurnConfig(Config):
 
     def course(self) -> CurveCourse:
         return CurveCourse(radius=self.radius_m, lane_width=self.lane_width_m,
-                           width=SingleTrackParams().width)
+                           width=single_track_of(self).width)
 
     def steering_params(self) -> SteeringParams:
         return SteeringParams(angle_max=self.steering_angle_max_rad, rate_max=self.steering_rate_max_radps)
@@ -142,7 +156,8 @@ class BrakeInTurnConfig(Config):
 
 def build(cfg: BrakeInTurnConfig):
     setup = single_track_setup(cfg.tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant,
-                               steering=cfg.steering_params())
+                               steering=cfg.steering_params(), vehicle=single_track_of(cfg),
+                               tyre_params=tyre_params_of(cfg))
     course = cfg.course()
     rd = cfg.road.build(cfg.speed_mps)
     ctx = setup.context(cfg)
@@ -224,6 +239,8 @@ def metrics(traj, cfg, loop, course, rd, reason) -> dict:
         "theta": float(rd.theta[0]),
         "radius_m": cfg.radius_m,
         "tyre": cfg.tyre,
+        "tyre_params": cfg.tyre_params,
+        "vehicle": cfg.vehicle,
     }
     if callable(stats):
         res.update(stats())

@@ -30,6 +30,8 @@ class Context:
     config: object
     R_e: float
     T_max: float
+    #: the LuGre parameters of the tyre set (the nominal tyre's, for model-based blocks)
+    tyre_params: object = None
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,8 @@ def _accel_channel(ctx: Context):
 
 
 def _reference_speed(ctx: Context):
-    return ReferenceSpeed(_wheel_channels(ctx), _accel_channel(ctx), ctx.R_e, ctx.dt)
+    brakes = [i for i, n in enumerate(ctx.model.inputs.names) if n.startswith("T_b")]
+    return ReferenceSpeed(_wheel_channels(ctx), _accel_channel(ctx), ctx.R_e, ctx.dt, brake_inputs=brakes)
 
 
 def _truth(ctx: Context):
@@ -83,7 +86,7 @@ def _filter_args(ctx: Context):
     from vehicle.quarter_car import QuarterCar
 
     kind = estimator_tyre(ctx.config)
-    model = with_tyre(ctx.model, kind)
+    model = with_tyre(ctx.model, kind, ctx.tyre_params)
     base = 1e-3 if isinstance(model, QuarterCar) else 2e-3
     period = max(round(base / ctx.dt), 1) * ctx.dt
     estimate = tuple(getattr(ctx.config, "estimate_params", DEFAULT_ESTIMATE))

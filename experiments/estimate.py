@@ -43,7 +43,15 @@ from . import closed_loop
 from .abs import steady_mu
 from .components import BRAKING_CONTROLLERS, ESTIMATORS
 from .config import Config, ConfigError, option
-from .scenario import SENSOR_SETS, PlantConfig, RoadConfig, quarter_car_setup, single_track_setup
+from .scenario import (
+    SENSOR_SETS,
+    PlantConfig,
+    RoadConfig,
+    quarter_car_setup,
+    single_track_setup,
+    tyre_params_of,
+    tyre_params_option,
+)
 
 VEHICLES = ("quarter-car", "single-track")
 MANOEUVRES = ("braking", "cornering", "brake-in-turn", "free-rolling")
@@ -63,6 +71,7 @@ class EstimateConfig(Config):
     estimate: str = option(",".join(DEFAULT_ESTIMATE), "parameters the filter estimates, comma-separated "
                            "(theta first; " + ", ".join(ESTIMABLE) + ")")
     plant_tyre: str = option("distributed", "plant tyre model", choices=TYRES, flags=("--plant",))
+    tyre_params: str = tyre_params_option()
     controller: str = option("pi", "braking controller", choices=lambda: BRAKING_CONTROLLERS)
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     initial_speed_mps: float = option(30.0, "initial speed", unit="m/s", low=5.0, high=60.0,
@@ -153,10 +162,12 @@ def build(cfg: EstimateConfig):
     v0 = cfg.initial_speed_mps
     rd = _road(cfg)
     if cfg.vehicle == "quarter-car":
-        setup = quarter_car_setup(cfg.plant_tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant)
+        setup = quarter_car_setup(cfg.plant_tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant,
+                                  tyre_params=tyre_params_of(cfg))
         wheel = "wheel_speed"
     else:
-        setup = single_track_setup(cfg.plant_tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant)
+        setup = single_track_setup(cfg.plant_tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant,
+                                   tyre_params=tyre_params_of(cfg))
         wheel = "wheel_speed_f"
     if cfg.fault != "none":
         t0 = cfg.cruise_s + cfg.fault_at_s
@@ -288,6 +299,7 @@ def metrics(traj, cfg: EstimateConfig, rec: Recorded, setup, rd: Road) -> dict:
     res = {
         "vehicle": cfg.vehicle, "manoeuvre": cfg.manoeuvre, "road": cfg.road.label,
         "estimator": cfg.estimator, "estimator_tyre": cfg.estimator_tyre, "plant_tyre": cfg.plant_tyre,
+        "tyre_params": cfg.tyre_params,
         "estimator_is_oracle": ESTIMATORS[cfg.estimator].oracle, "seed": cfg.seed,
         "theta_true": [float(v) for v in rd.theta],
         "theta_final_estimate": float(th[-1]) if np.isfinite(th[-1]) else None,

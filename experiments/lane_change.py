@@ -26,13 +26,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from tyremodels.catalog import TYRES
+from vehicle import parameter_sets as vehicle_sets
 from vehicle.course import iso3888_2
-from vehicle.params import G, SingleTrackParams, SteeringParams
+from vehicle.params import G, SteeringParams
 
 from . import closed_loop
 from .components import SINGLE_TRACK_ESTIMATORS, STEERING_CONTROLLERS
 from .config import Config, ConfigError, option
-from .scenario import SENSOR_SETS, PlantConfig, RoadConfig, single_track_setup
+from .scenario import (
+    DEFAULT_SINGLE_TRACK,
+    SENSOR_SETS,
+    PlantConfig,
+    RoadConfig,
+    single_track_of,
+    single_track_setup,
+    tyre_params_of,
+    tyre_params_option,
+)
 
 #: Sideslip (deg) beyond which the car counts as spun out.
 SPIN_SIDESLIP_DEG = 30.0
@@ -51,6 +61,10 @@ class LaneChangeConfig(Config):
     estimator: str = option("truth-state", "single-track state estimator (truth = oracle)",
                             choices=lambda: SINGLE_TRACK_ESTIMATORS)
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
+    tyre_params: str = tyre_params_option()
+    vehicle: str = option(DEFAULT_SINGLE_TRACK, "single-track parameter set (testbench parameter-sets; "
+                          "testbench: SingleTrackParams as it is)",
+                          choices=lambda: (DEFAULT_SINGLE_TRACK, *vehicle_sets.SINGLE_TRACK_SETS))
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
     dt_s: float = option(1e-3, "plant period", unit="s", low=1e-4, high=0.01)
@@ -113,7 +127,7 @@ class LaneChangeConfig(Config):
 
     # -- what the builders read ------------------------------------------------------------
     def course(self):
-        return iso3888_2(SingleTrackParams().width, self.vehicle_front_m, self.vehicle_rear_m,
+        return iso3888_2(single_track_of(self).width, self.vehicle_front_m, self.vehicle_rear_m,
                          self.reference_margin_m)
 
     def steering_params(self) -> SteeringParams:
@@ -131,7 +145,8 @@ def build(cfg: LaneChangeConfig, speed: float | None = None):
     """(closed loop, setup, course, road) at entry speed ``speed`` (default: the config's)."""
     v0 = cfg.entry_speed_mps if speed is None else speed
     setup = single_track_setup(cfg.tyre, cfg.n_cells, cfg.dt_s, cfg.sensors, cfg.plant,
-                               steering=cfg.steering_params())
+                               steering=cfg.steering_params(), vehicle=single_track_of(cfg),
+                               tyre_params=tyre_params_of(cfg))
     course = cfg.course()
     rd = cfg.road.build(v0)
     ctx = setup.context(cfg)
@@ -223,6 +238,8 @@ def metrics(traj, cfg: LaneChangeConfig, loop, setup, course, rd, reason: str, s
         "velocities_and_theta": ("ORACLE (truth)" if cfg.estimator.startswith("truth")
                                  else f"estimated ({cfg.estimator})"),
         "tyre": cfg.tyre,
+        "tyre_params": cfg.tyre_params,
+        "vehicle": cfg.vehicle,
         "road": cfg.road.label,
         "theta": float(rd.theta[0]),
         "sensors": cfg.sensors,

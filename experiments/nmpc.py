@@ -72,7 +72,7 @@ def build_braking_nmpc(ctx, cfg: MpcConfig | None = None, **overrides):
     sub = cfg.vehicle_substeps or None
     if sub is not None and ticks % sub:
         raise ConfigError(f"mpc.vehicle_substeps = {sub} must divide the {ticks} plant periods of a stage")
-    tyre = make_tyre(cfg.tyre, lugre_passenger_car())
+    tyre = make_tyre(cfg.tyre, getattr(ctx, "tyre_params", None) or lugre_passenger_car())
     model = BrakingModel(tyre, vehicle=ctx.model.params_vehicle, brake=BrakeParams(T_max=ctx.T_max),
                          tick=ctx.dt, stage_ticks=ticks, vehicle_substeps=sub,
                          actuator="smooth" if cfg.smooth_clip > 0 else "exact",

@@ -36,11 +36,12 @@ OCP_VERSION = 1
 SPEED_RANGE = (3.0, 70.0)
 
 
-def bound_tyre(kind: str):
-    """(tyre the bound uses for the plant tyre ``kind``, note) or (None, why)."""
+def bound_tyre(kind: str, params=None):
+    """(tyre the bound uses for the plant tyre ``kind`` built from the LuGre parameters
+    ``params``, default the passenger car; note) or (None, why)."""
     from controllers.prediction import LongitudinalTyre
 
-    params = lugre_passenger_car()
+    params = params or lugre_passenger_car()
     if kind == "distributed":
         return make_tyre("lumped", params), "lumped twin of the distributed tyre"
     tyre = make_tyre(kind, params)
@@ -62,15 +63,16 @@ def _cache_path(key: str) -> str:
 
 
 def optimal_stop(kind: str, v0: float, road: Road, p, *, tick: float = 1e-3, ideal_actuator: bool = False,
-                 coarse_ticks: int = 5, fine_s: float = 0.25, use_cache: bool = True, log=None) -> dict:
+                 coarse_ticks: int = 5, fine_s: float = 0.25, use_cache: bool = True, log=None,
+                 params=None, vehicle: QuarterCarParams | None = None) -> dict:
     """The optimal stop of a scenario as a dict (``distance_m``, ``status``, ``profile``, ...),
     from the cache when it has been solved before."""
     from controllers.optimal_stop import solve_optimal_stop
 
-    tyre, note = bound_tyre(kind)
+    tyre, note = bound_tyre(kind, params)
     if tyre is None:
         return {"distance_m": None, "status": note}
-    qp, brake = QuarterCarParams(), BrakeParams()
+    qp, brake = vehicle or QuarterCarParams(), BrakeParams()
     p = [float(x) for x in np.asarray(p, dtype=float)]
     # friction changes to the centimetre: runs whose cruise ended a few mm apart share a bound
     road = Road(road.theta, (0.0,) + tuple(round(a, 2) for a in road.at_m[1:]), road.name)
@@ -102,15 +104,16 @@ def optimal_stop(kind: str, v0: float, road: Road, p, *, tick: float = 1e-3, ide
     return out
 
 
-def steady_peak_between(kind: str, p, v_lo: float, v_hi: float, theta: float) -> float:
+def steady_peak_between(kind: str, p, v_lo: float, v_hi: float, theta: float, params=None,
+                        vehicle: QuarterCarParams | None = None) -> float:
     """Steady-peak braking distance (m) from v_hi down to v_lo at friction level theta."""
     from controllers.optimal_stop import steady_peak_tail
     from controllers.prediction import PeakSlipTable
 
-    tyre, _ = bound_tyre(kind)
+    tyre, _ = bound_tyre(kind, params)
     if tyre is None:
         return math.nan
-    qp = QuarterCarParams()
+    qp = vehicle or QuarterCarParams()
     p = np.asarray(p, dtype=float)
     peak = PeakSlipTable(tyre, qp.Fz * p[PARAMS.index("load_scale")] * math.cos(p[PARAMS.index("grade")]))
     return steady_peak_tail(peak, qp, p, v_hi, theta) - steady_peak_tail(peak, qp, p, v_lo, theta)
@@ -123,10 +126,13 @@ def abs_bound(cfg, v_onset: float, road_ahead: Road, log=None) -> dict:
     v0 = cfg.initial_speed_mps
     # the OCP at the plant's default 1 ms resolution whatever the run's period (the stops
     # change by < 0.05 % between 1 ms and 0.25 ms: docs/vehicle.md)
-    res = optimal_stop(cfg.tyre, v0, road_ahead, p, tick=1e-3, log=log)
+    from .scenario import quarter_car_of, tyre_params_of
+
+    tp, qp = tyre_params_of(cfg), quarter_car_of(cfg)
+    res = optimal_stop(cfg.tyre, v0, road_ahead, p, tick=1e-3, log=log, params=tp, vehicle=qp)
     if res["distance_m"] is None:
         return {"optimal_stopping_distance_m": None, "optimal_stop_status": res["status"]}
-    shift = steady_peak_between(cfg.tyre, p, min(v_onset, v0), max(v_onset, v0), road_ahead.theta[0])
+    shift = steady_peak_between(cfg.tyre, p, min(v_onset, v0), max(v_onset, v0), road_ahead.theta[0], tp, qp)
     d = res["distance_m"] + (shift if v_onset > v0 else -shift)
     return {"optimal_stopping_distance_m": d, "optimal_stop_status": res["status"],
             "optimal_stop_onset_correction_m": d - res["distance_m"], "optimal_stop_cached": res["cached"]}

@@ -28,6 +28,48 @@ from .components import Context
 from .config import Config, ConfigError, option
 
 SENSOR_SETS = ("realistic", "ideal")
+#: Default tyre parameter set (``tyre_params``) and vehicle sets (``vehicle``) of the
+#: closed-loop experiments: the testbench's own car (docs/parameter-sets.md).
+DEFAULT_TYRE_PARAMS = "passenger-car"
+DEFAULT_QUARTER_CAR = "paper-corner"
+#: ``vehicle = "testbench"``: :class:`vehicle.params.SingleTrackParams` as it is (CommonRoad
+#: vehicle 2 with vehicle 1's width, docs/parameter-sets.md).
+DEFAULT_SINGLE_TRACK = "testbench"
+
+
+def tyre_params_of(cfg):
+    """The LuGre parameters of an experiment's ``tyre_params`` set (the plant's tyre and the
+    nominal one inside estimators and controllers are the same tyre)."""
+    from tyremodels import parameter_sets as tyre_sets
+
+    return tyre_sets.get(getattr(cfg, "tyre_params", DEFAULT_TYRE_PARAMS)).params()
+
+
+def quarter_car_of(cfg) -> QuarterCarParams:
+    """The quarter-car parameters of an experiment's ``vehicle`` set."""
+    from vehicle import parameter_sets as vehicle_sets
+
+    return vehicle_sets.get(getattr(cfg, "vehicle", DEFAULT_QUARTER_CAR), "quarter-car").params()
+
+
+def single_track_of(cfg) -> SingleTrackParams:
+    """The single-track parameters of an experiment's ``vehicle`` set."""
+    from vehicle import parameter_sets as vehicle_sets
+
+    name = getattr(cfg, "vehicle", DEFAULT_SINGLE_TRACK)
+    if name == DEFAULT_SINGLE_TRACK:
+        return SingleTrackParams()
+    return vehicle_sets.get(name, "single-track").params()
+
+
+def tyre_params_option():
+    from tyremodels import parameter_sets as tyre_sets
+
+    return option(DEFAULT_TYRE_PARAMS, "tyre parameter set of the plant and of the models inside estimators "
+                  "and controllers (testbench parameter-sets; docs/parameter-sets.md)",
+                  choices=tyre_sets.LUGRE_SETS)
+
+
 #: The tyre model inside estimators and controllers unless configured otherwise.
 NOMINAL_TYRE = "lumped"
 
@@ -107,6 +149,7 @@ class Setup:
     dt: float
     R_e: float
     T_max: float
+    tyre_params: object = None
 
     def p(self, theta: float) -> np.ndarray:
         """True parameters at friction level theta."""
@@ -116,7 +159,8 @@ class Setup:
         """What the builders of estimators and controllers may use: the nominal model and
         its tyre (never the plant's), the sensors, the period, the configuration."""
         nominal_tyre = self.nominal.tyres[0][1]
-        return Context(self.nominal, self.sensors, self.dt, nominal_tyre, config, self.R_e, self.T_max)
+        return Context(self.nominal, self.sensors, self.dt, nominal_tyre, config, self.R_e, self.T_max,
+                       self.tyre_params or lugre_passenger_car())
 
     def cruise_torque(self, v: float) -> float:
         """Drive torque (N m) that balances the nominal resistances at speed v (m/s)."""
@@ -129,13 +173,15 @@ class Setup:
 
 
 def quarter_car_setup(tyre: str, n_cells: int, dt: float, sensors: str, plant: PlantConfig,
-                      brake: BrakeParams | None = None, vehicle: QuarterCarParams | None = None) -> Setup:
-    """Quarter car with the plant tyre ``tyre``, a hydraulic brake and its sensors."""
+                      brake: BrakeParams | None = None, vehicle: QuarterCarParams | None = None,
+                      tyre_params=None) -> Setup:
+    """Quarter car with the plant tyre ``tyre`` (built from the LuGre parameters
+    ``tyre_params``, default the passenger car), a hydraulic brake and its sensors."""
     from vehicle import sensors as sens
 
     qp = vehicle or QuarterCarParams()
     brake = brake or BrakeParams()
-    params = lugre_passenger_car()
+    params = tyre_params or lugre_passenger_car()
     t = make_tyre(tyre, params, n_cells=n_cells)
     model = QuarterCar(t, qp)
     pl = WithActuators(Plant(model, dt), {"T_b": HydraulicBrake(brake, dt)})
@@ -144,19 +190,19 @@ def quarter_car_setup(tyre: str, n_cells: int, dt: float, sensors: str, plant: P
     else:
         suite = sens.quarter_car_sensors(accel_x={"bias_offset": plant.accelerometer_bias_mps2})
     nominal = QuarterCar(make_tyre(NOMINAL_TYRE, params), qp)
-    return Setup(model, nominal, t, pl, suite, plant, dt, qp.R_e, brake.T_max)
+    return Setup(model, nominal, t, pl, suite, plant, dt, qp.R_e, brake.T_max, params)
 
 
 def single_track_setup(tyre: str, n_cells: int, dt: float, sensors: str, plant: PlantConfig,
                        brake: BrakeParams | None = None, steering: SteeringParams | None = None,
-                       vehicle: SingleTrackParams | None = None) -> Setup:
+                       vehicle: SingleTrackParams | None = None, tyre_params=None) -> Setup:
     """Single track with the plant tyre on both axles, a steering actuator, a hydraulic
     brake per axle and its sensors.  Plant commands: ``delta_cmd, T_bf_cmd, T_br_cmd, T_d``."""
     from vehicle import sensors as sens
 
     sp = vehicle or SingleTrackParams()
     brake = brake or BrakeParams()
-    params = lugre_passenger_car()
+    params = tyre_params or lugre_passenger_car()
     tf, tr = make_tyre(tyre, params, n_cells=n_cells), make_tyre(tyre, params, n_cells=n_cells)
     model = SingleTrack(tf, tr, sp)
     acts = {"delta": SteeringActuator(steering or SteeringParams(), dt),
@@ -167,7 +213,7 @@ def single_track_setup(tyre: str, n_cells: int, dt: float, sensors: str, plant: 
     else:
         suite = sens.single_track_sensors(accel_x={"bias_offset": plant.accelerometer_bias_mps2})
     nominal = SingleTrack(make_tyre(NOMINAL_TYRE, params), make_tyre(NOMINAL_TYRE, params), sp)
-    return Setup(model, nominal, tf, pl, suite, plant, dt, sp.R_e, brake.T_max)
+    return Setup(model, nominal, tf, pl, suite, plant, dt, sp.R_e, brake.T_max, params)
 
 
 __all__ = ["NOMINAL_TYRE", "PRESET_NAMES", "PlantConfig", "RoadConfig", "SENSOR_SETS", "Setup",

@@ -229,3 +229,50 @@ def test_config_validation_messages():
         AbsConfig(dt_s=0.5)
     with pytest.raises(ConfigError, match="brake_gain = 3 is out of range"):
         AbsConfig.from_mapping({"plant": {"brake_gain": 3.0}})
+
+
+def test_parameter_sets_reach_the_plant_and_every_model_inside_the_blocks():
+    """``tyre_params`` and ``vehicle`` pick the car: the plant tyre, the nominal tyre the
+    estimators and controllers are given, the EKF's and the NMPC's prediction tyres and
+    the quarter-car parameters all come from the named sets (docs/parameter-sets.md)."""
+    from experiments.abs import build
+    from tyremodels import parameter_sets as tyre_sets
+    from vehicle import parameter_sets as vehicle_sets
+
+    cfg = AbsConfig(controller="mpc", estimator="ekf", tyre_params="paper-fig6-case1",
+                    vehicle="commonroad-2-front-corner", optimal_bound=False)
+    loop, model, tyre, _ = build(cfg)
+    want = tyre_sets.get("paper-fig6-case1").params()
+    assert want != tyre_sets.get("passenger-car").params()
+    assert tyre.params == want
+    assert loop.estimator.model.tyre.params == want
+    assert loop.controller.brake.tyre.base.params == want  # the NMPC's prediction tyre
+    qp = vehicle_sets.get("commonroad-2-front-corner", "quarter-car").params()
+    assert model.params_vehicle == qp and loop.estimator.model.params_vehicle == qp
+    with pytest.raises(ConfigError, match="tyre_params"):
+        AbsConfig(tyre_params="pacejka-2012")
+
+
+def test_reference_speed_follows_a_free_rolling_wheel_whatever_the_gap():
+    """With the brake released a wheel rolling at the accelerometer's deceleration is the
+    speed reference even when the estimate has drifted beyond the stable-slip window (an
+    estimate 1 m/s above the wheels at 4 m/s was never corrected: the slip PI read 20 %
+    slip, kept the brake released and the car coasted); with the brake applied the window
+    still applies."""
+    from estimators.reference_speed import ReferenceSpeed
+    from vehicle.sensors import Measurement
+
+    def meas(name, t, value):
+        return Measurement(name, t, np.array([value]), "ok", t)
+
+    for T_b, corrected in ((0.0, True), (500.0, False)):
+        est = ReferenceSpeed([("wheel", 0)], ("imu", 0), R_e=0.3, period=1e-3, brake_inputs=(0,))
+        v_wheel, t = 4.0, 0.0
+        est.update(t, [meas("wheel", t, v_wheel / 0.3)], [T_b, 0.0])
+        est.v = v_wheel + 1.0  # drifted above the wheel
+        for _ in range(2000):
+            t += 1e-3
+            v_wheel -= 0.5e-3  # coasting at 0.5 m/s^2, the accelerometer agrees
+            est.update(t, [meas("wheel", t, v_wheel / 0.3), meas("imu", t, -0.5)], [T_b, 0.0])
+        gap = est.v - v_wheel
+        assert (abs(gap) < 0.05) if corrected else (gap > 0.9), (T_b, gap)

@@ -381,3 +381,21 @@ def test_lane_change_with_the_ekf_in_the_loop_tracks_like_the_truth_state():
     for n, tol in (("vy", 0.05), ("r", 0.02)):
         err = traj.array(f"est.{n}") - traj.array(f"x.{n}")
         assert np.sqrt(np.mean(err**2)) < tol, n
+
+
+def test_lane_change_takes_the_vehicle_and_tyre_sets():
+    """``vehicle`` and ``tyre_params`` reach the plant, the nominal model the controllers
+    get, and the course (its lane widths follow the vehicle width, ISO 3888-2)."""
+    from experiments.lane_change import LaneChangeConfig, build
+    from tyremodels import parameter_sets as tyre_sets
+    from vehicle import parameter_sets as vehicle_sets
+
+    cfg = LaneChangeConfig(controller="lqr", vehicle="commonroad-2", tyre_params="paper-fig8",
+                           sensors="ideal")
+    loop, setup, course, _ = build(cfg)
+    sp = vehicle_sets.get("commonroad-2", "single-track").params()
+    assert setup.model.p == sp and setup.nominal.p == sp
+    assert setup.tyre.params == tyre_sets.get("paper-fig8").params()
+    assert setup.nominal.tyres[0][1].params == tyre_sets.get("paper-fig8").params()
+    assert course.width == sp.width == 1.61  # CommonRoad vehicle 2; the default car is 1.674 m wide
+    assert LaneChangeConfig().course().width == 1.674
