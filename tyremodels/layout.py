@@ -38,7 +38,7 @@ class Layout:
     signals : iterable of Signal or tuples ``(name, unit[, description[, default]])``
     """
 
-    __slots__ = ("signals", "_index")
+    __slots__ = ("signals", "_index", "_names")
 
     def __init__(self, signals: Iterable = ()):
         sig = tuple(s if isinstance(s, Signal) else Signal(*s) for s in signals)
@@ -48,6 +48,7 @@ class Layout:
             raise ValueError(f"Layout: duplicate names {sorted(dup)}")
         self.signals = sig
         self._index = {n: i for i, n in enumerate(names)}
+        self._names = tuple(names)  # read in every filter update: built once
 
     # -- basic protocol -------------------------------------------------------------
     def __len__(self) -> int:
@@ -74,7 +75,7 @@ class Layout:
     # -- derived views --------------------------------------------------------------
     @property
     def names(self) -> tuple[str, ...]:
-        return tuple(s.name for s in self.signals)
+        return self._names
 
     @property
     def units(self) -> tuple[str, ...]:
