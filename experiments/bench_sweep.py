@@ -151,7 +151,9 @@ def measure(cfg: BenchSweepConfig, out: Path, log=print) -> tuple[list[dict], li
 
 
 def _metrics(df):
-    cols = [c for c in df.columns if c not in ("wall_s", "worker")]
+    # provenance, not results: the wall time, the worker, whether a bound came from the cache
+    # (the first worker count solves it, the next finds it cached)
+    cols = [c for c in df.columns if c not in ("wall_s", "worker") and not c.endswith("_cached")]
     return df[cols].reset_index(drop=True)
 
 
