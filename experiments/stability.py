@@ -279,7 +279,7 @@ def critical_speed_closed_form(st: SingleTrack, Cf: float, Cr: float) -> float |
 def drives(st: SingleTrack) -> bool:
     """Whether the tyres produce longitudinal force (else the speed cannot be held by a drive
     torque and the analysis holds it constant: :func:`vehicle.steady_motion.steady_turn`)."""
-    return not isinstance(st.tr, LinearLateralTyre)
+    return st.tr.longitudinal
 
 
 def eigen_sweep(

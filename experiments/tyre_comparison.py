@@ -25,6 +25,7 @@ from tyremodels.interface import forces_sequence, from_slips, zoh_sequence
 from tyremodels.lumped import LUMPINGS, LumpedLuGre
 from tyremodels.magic_formula import MagicFormulaTyre, mf_matching, relaxation_lengths_eq38
 from tyremodels.params import VR_FIG6, brush_fig4, lugre_fig7
+from tyremodels.protocol import steady_forces
 
 A2 = 0.15  # contact length of the presets (m)
 
@@ -77,7 +78,7 @@ def _simulate_s(model, inputs: SlipInputs, s_end: float, n_cells: int):
     """Any symbolic interface model on the travelled-distance grid of the PDE solver:
     exact ZOH steps of length h / V_r with the inputs at the step midpoints, all steps
     in one CasADi call (:func:`tyremodels.interface.zoh_sequence`)."""
-    if isinstance(model, LumpedLuGre):
+    if hasattr(model, "simulate"):  # a model with its own travelled-distance solver (the lumped LuGre)
         sol = model.simulate(inputs, s_end, n_cells)
         return sol.s, np.stack([sol.Fx, sol.Fy, sol.Mz], axis=1)
     h = A2 / n_cells
@@ -297,8 +298,8 @@ def run_curves(out, log=print) -> dict:
         for s_ in sig:
             ux = from_slips(s_, 0.0, 0.0, VR_FIG6, p.Fz)
             uy = from_slips(0.0, s_, 0.0, VR_FIG6, p.Fz)
-            Fx.append(float(_steady_forces(model, ux)[0]))
-            fy = _steady_forces(model, uy)
+            Fx.append(float(steady_forces(model, ux)[0]))
+            fy = steady_forces(model, uy)  # the protocol's steady state of any tyre
             Fy.append(float(fy[1]))
             Mz.append(float(fy[2]))
         data["models"][name] = {"Fx": Fx, "Fy": Fy, "Mz": Mz}
@@ -364,9 +365,3 @@ def _curve(cx, cy):
             "Mz": np.asarray(cy.Mz).tolist()}
 
 
-def _steady_forces(model, u):
-    if isinstance(model, LumpedLuGre):
-        return model.forces(model.steady_state(u), u)
-    if isinstance(model, MagicFormulaTyre):
-        return MagicFormulaTyre(model.params, relaxation=False).forces(np.zeros(0), u)
-    return model.forces(model.initial_state(), u)

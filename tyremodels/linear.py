@@ -20,6 +20,7 @@ class LinearLateralTyre(TyreBase):
 
     states = Layout()
     name = "linear lateral"
+    longitudinal = False
 
     def __init__(self, mu: float = 1.0489, C_S: float = 21.92 / 1.0489):
         self.mu = require_positive("LinearLateralTyre", "mu", mu)

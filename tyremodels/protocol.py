@@ -81,6 +81,9 @@ class TyreBase:
     """Shared implementation of the protocol for tyres written with the backend shim."""
 
     name: str = "tyre"
+    #: whether the model produces a longitudinal force (False: a lateral-only tyre, whose
+    #: vehicle cannot hold its speed with a drive torque)
+    longitudinal: bool = True
     states: Layout = Layout()
     symbolic: bool = True
 
