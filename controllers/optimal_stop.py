@@ -237,7 +237,7 @@ def solve_optimal_stop(tyre, v0: float, theta, at_m=(0.0,), *, p=None,
     qp = vehicle or QuarterCarParams()
     brake = brake or BrakeParams()
     p = PARAMS.defaults.copy() if p is None else np.asarray(p, dtype=float).copy()
-    lt = tyre if isinstance(tyre, LongitudinalTyre) else LongitudinalTyre(tyre)
+    lt = LongitudinalTyre.of(tyre)
     Fz = qp.Fz * p[PARAMS.index("load_scale")] * math.cos(p[PARAMS.index("grade")])
     peak = PeakSlipTable(lt.base, Fz)
     R = qp.R_e * p[PARAMS.index("radius_scale")]

@@ -142,6 +142,14 @@ class LongitudinalTyre:
 
     symbolic = True
 
+    #: marks a tyre that is already the longitudinal reduction (``of`` returns it as is)
+    longitudinal_reduction = True
+
+    @classmethod
+    def of(cls, tyre) -> LongitudinalTyre:
+        """The longitudinal reduction of ``tyre``; a reduction is returned as it is."""
+        return tyre if getattr(tyre, "longitudinal_reduction", False) else cls(tyre)
+
     def __init__(self, tyre):
         if not getattr(tyre, "symbolic", False) or not len(tyre.states):
             raise ValueError(f"LongitudinalTyre: {getattr(tyre, 'name', tyre)!r} must be a symbolic tyre "
@@ -362,7 +370,7 @@ class BrakingModel:
                                                  and stage_ticks % vehicle_substeps == 0):
             raise ValueError(f"BrakingModel: vehicle_substeps = {vehicle_substeps!r} must divide "
                              f"stage_ticks = {stage_ticks}")
-        self.tyre = tyre if isinstance(tyre, LongitudinalTyre) else LongitudinalTyre(tyre)
+        self.tyre = LongitudinalTyre.of(tyre)
         self.vehicle_params = vehicle or QuarterCarParams()
         self.brake_params = brake or BrakeParams()
         self.tick, self.stage_ticks = float(tick), stage_ticks
@@ -490,7 +498,7 @@ def peak_slips(tyre, speeds, thetas, Fz: float) -> np.ndarray:
     :func:`steady_mu` point by point."""
     speeds, thetas = np.asarray(speeds, dtype=float), np.asarray(thetas, dtype=float)
     try:
-        lt = tyre if isinstance(tyre, LongitudinalTyre) else LongitudinalTyre(tyre)
+        lt = LongitudinalTyre.of(tyre)
         f = _steady_mu_function(lt)
 
         def mu(V, S, TH):

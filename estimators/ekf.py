@@ -157,17 +157,5 @@ class FrictionEKF(FrictionFilter):
             out.append(core.update_scalar(z, hx, C[k], r, gate, frozen, scale, self._limit))
         return out
 
-    @property
-    def x(self):
-        return self.core.x
-
-    @property
-    def P(self):
-        return self.core.P
-
-    def _set(self, x, P):
-        self.core.x = np.asarray(x, dtype=float).copy()
-        self.core.P = np.asarray(P, dtype=float).copy()
-
 
 __all__ = ["EKFCore", "FrictionEKF", "FilterTuning"]

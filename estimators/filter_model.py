@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from tyremodels.backend import CA, NumericFunction, softplus
+from tyremodels.backend import CA, NumericFunction, bind_buffer, softplus
 from tyremodels.interface import JIT_OPTIONS
 from tyremodels.layout import Layout
 from vehicle.discretize import discretize
@@ -168,14 +168,7 @@ class FastFunction:
 
     def __init__(self, f):
         self.f = f
-        buf, self._trigger = f.buffer()
-        self._buf = buf
-        self._ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self._outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self._ins):
-            buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(self._outs):
-            buf.set_res(i, memoryview(a))
+        self._buf, self._trigger, self._ins, self._outs = bind_buffer(f)
         views = []
         for i, a in enumerate(self._outs):
             r, c = f.size_out(i)

@@ -657,5 +657,15 @@ class FrictionFilter:
     def _scalar_updates(self, items, ym, C, frozen, x0):  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _set(self, x, P):  # pragma: no cover - abstract
-        raise NotImplementedError
+    # the state and covariance live in the concrete filter's ``core`` (filterpy's object)
+    @property
+    def x(self):
+        return self.core.x
+
+    @property
+    def P(self):
+        return self.core.P
+
+    def _set(self, x, P):
+        self.core.x = np.asarray(x, dtype=float).copy()
+        self.core.P = np.asarray(P, dtype=float).copy()

@@ -136,15 +136,3 @@ class FrictionUKF(FrictionFilter):
             return Y[ks, :].T + corr
 
         return core.update_joint(z, hmap, r, gate, frozen, scale, self._limit)
-
-    @property
-    def x(self):
-        return self.core.x
-
-    @property
-    def P(self):
-        return self.core.P
-
-    def _set(self, x, P):
-        self.core.x = np.asarray(x, dtype=float).copy()
-        self.core.P = np.asarray(P, dtype=float).copy()

@@ -19,6 +19,7 @@ times, solver failures and fallback steps.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -29,7 +30,6 @@ from estimators.build import DEFAULT_ESTIMATOR_TYRE, ESTIMATOR_TYRES
 from tyremodels.catalog import TYRES
 from tyremodels.contact import contact_inputs
 from tyremodels.protocol import steady_forces
-from vehicle import parameter_sets as vehicle_sets
 from vehicle.params import QuarterCarParams
 from vehicle.roads import Road
 
@@ -38,12 +38,12 @@ from .components import BRAKING_CONTROLLERS, ESTIMATORS, estimator_tyre
 from .config import Config, option
 from .nmpc import MpcConfig
 from .scenario import (
-    DEFAULT_QUARTER_CAR,
     SENSOR_SETS,
     PlantConfig,
     RoadConfig,
     quarter_car_of,
     quarter_car_setup,
+    quarter_car_vehicle_option,
     tyre_params_of,
     tyre_params_option,
 )
@@ -74,8 +74,7 @@ class AbsConfig(Config):
                                  choices=("auto", *ESTIMATOR_TYRES))
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
     tyre_params: str = tyre_params_option()
-    vehicle: str = option(DEFAULT_QUARTER_CAR, "quarter-car parameter set (testbench parameter-sets)",
-                          choices=lambda: vehicle_sets.QUARTER_CAR_SETS)
+    vehicle: str = quarter_car_vehicle_option()
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
     dt_s: float = option(1e-3, "plant and controller period", unit="s", low=1e-4, high=0.02)
@@ -200,8 +199,7 @@ def metrics(traj, cfg: AbsConfig, tyre, rd: Road, reason: str, target_slip: floa
     """Metrics of the braking part of a run (from the brake onset)."""
     # the plant's own parameters (the [plant] table): the bound of the car that brakes
     base = quarter_car_of(cfg)
-    qp = QuarterCarParams(m=base.m * cfg.plant.load_scale, J=base.J, R_e=base.R_e, f_roll=base.f_roll,
-                          rho_CdA=base.rho_CdA)
+    qp = dataclasses.replace(base, m=base.m * cfg.plant.load_scale)
     c0 = cfg.plant.tread_stiffness_scale
     b = braking_part(traj, cfg.cruise_s)
     t, x, v = traj.array("t")[b] - cfg.cruise_s, traj.array("x.x")[b], traj.array("x.v")[b]

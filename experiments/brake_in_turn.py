@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tyremodels.catalog import TYRES
-from vehicle import parameter_sets as vehicle_sets
 from vehicle.course import CurveCourse
 from vehicle.params import SteeringParams
 
@@ -35,12 +34,12 @@ from .components import SINGLE_TRACK_ESTIMATORS, Component
 from .config import Config, ConfigError, option
 from .lane_change import MPC_TYRES
 from .scenario import (
-    DEFAULT_SINGLE_TRACK,
     SENSOR_SETS,
     PlantConfig,
     RoadConfig,
     single_track_of,
     single_track_setup,
+    single_track_vehicle_option,
     tyre_params_of,
     tyre_params_option,
 )
@@ -91,9 +90,7 @@ class BrakeInTurnConfig(Config):
                             choices=lambda: SINGLE_TRACK_ESTIMATORS)
     tyre: str = option("lumped", "plant tyre model", choices=TYRES)
     tyre_params: str = tyre_params_option()
-    vehicle: str = option(DEFAULT_SINGLE_TRACK, "single-track parameter set (testbench parameter-sets; "
-                          "testbench: SingleTrackParams as it is)",
-                          choices=lambda: (DEFAULT_SINGLE_TRACK, *vehicle_sets.SINGLE_TRACK_SETS))
+    vehicle: str = single_track_vehicle_option()
     sensors: str = option("realistic", "sensor set", choices=SENSOR_SETS)
     seed: int = option(1, "seed of the sensor noise", low=0)
     dt_s: float = option(1e-3, "plant period", unit="s", low=1e-4, high=0.01)

@@ -70,6 +70,21 @@ def tyre_params_option():
                   choices=tyre_sets.LUGRE_SETS)
 
 
+def single_track_vehicle_option():
+    from vehicle import parameter_sets as vehicle_sets
+
+    return option(DEFAULT_SINGLE_TRACK, "single-track parameter set (testbench parameter-sets; testbench: "
+                  "SingleTrackParams as it is)",
+                  choices=lambda: (DEFAULT_SINGLE_TRACK, *vehicle_sets.SINGLE_TRACK_SETS))
+
+
+def quarter_car_vehicle_option():
+    from vehicle import parameter_sets as vehicle_sets
+
+    return option(DEFAULT_QUARTER_CAR, "quarter-car parameter set (testbench parameter-sets)",
+                  choices=lambda: vehicle_sets.QUARTER_CAR_SETS)
+
+
 #: The tyre model inside estimators and controllers unless configured otherwise.
 NOMINAL_TYRE = "lumped"
 

@@ -179,6 +179,20 @@ def expm_taylor(M, ops, squarings: int = 12, order: int = TAYLOR_ORDER):
     return ops.eye(n) + F
 
 
+def bind_buffer(f):
+    """``(buffer, trigger, inputs, outputs)`` of ``casadi.Function`` ``f``: its zero-copy
+    buffer bound to one NumPy array per input and output (nonzeros, column-major); write
+    the inputs in place, call ``trigger()``, read the outputs."""
+    buf, trigger = f.buffer()
+    ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+    outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+    for i, a in enumerate(ins):
+        buf.set_arg(i, memoryview(a))
+    for i, a in enumerate(outs):
+        buf.set_res(i, memoryview(a))
+    return buf, trigger, ins, outs
+
+
 class NumericFunction:
     """Fast numeric evaluation of a ``casadi.Function`` through its zero-copy buffer
     interface (a few microseconds per call instead of tens for the generic Python call,
@@ -194,15 +208,7 @@ class NumericFunction:
         self._buf = None
 
     def _setup(self):
-        f = self.f
-        buf, trigger = f.buffer()
-        self._ins = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self._outs = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self._ins):
-            buf.set_arg(i, memoryview(a))
-        for i, a in enumerate(self._outs):
-            buf.set_res(i, memoryview(a))
-        self._buf, self._trigger = buf, trigger
+        self._buf, self._trigger, self._ins, self._outs = bind_buffer(self.f)
 
     def __call__(self, *args):
         if self._buf is None:

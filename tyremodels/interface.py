@@ -123,6 +123,28 @@ def _blocks(sparsity, n: int) -> list[list[int]]:
     return list(comps.values())
 
 
+def _balanced_zoh(model, x, u, dt, squarings: int):
+    """``x(t + dt)`` of ``dx/dt = A(u) x + b(u)`` by the exponential of the augmented matrix
+    ``[[A dt, b dt], [0, 0]]``, block by block of the coupled states and balanced by the
+    states' typical scales ``D`` (``(A_bb)_ij D_j / D_i``, ``b_i / D_i``) so that the Taylor
+    series with ``squarings`` squarings converges for the stiff Case II force mode too."""
+    n = len(model.states)
+    A, b = linear_parts(model, u)
+    scale = np.array([TYPICAL_SCALE.get(un, 1.0) for un in model.states.units])
+    out = [None] * n
+    for blk in _blocks(A.sparsity(), n):
+        k = len(blk)
+        D = scale[blk]
+        Ab = A[blk, blk] * ca.DM(D[None, :] / D[:, None])
+        bb = b[blk] / ca.DM(D)
+        M = ca.vertcat(ca.horzcat(Ab * dt, bb * dt), ca.DM.zeros(1, k + 1))
+        E = expm_taylor(M, CA, squarings=squarings)
+        yb = (ca.mtimes(E[:k, :k], x[blk] / ca.DM(D)) + E[:k, k]) * ca.DM(D)
+        for j, i in enumerate(blk):
+            out[i] = yb[j]
+    return ca.vertcat(*out)
+
+
 def zoh_function(model, dt: float) -> ca.Function:
     """The exact ZOH step ``x_next = step(x, u)`` of ``model`` over ``dt`` (s) as an SX
     Function (cached on the model).  Callable with SX, MX or numbers."""
@@ -137,23 +159,8 @@ def zoh_function(model, dt: float) -> ca.Function:
         fun = ca.Function("zoh", [x, u], [x], ["x", "u"], ["x_next"])
         cache[dt] = fun
         return fun
-    A, b = linear_parts(model, u)
-    s = squarings_for(float(model.max_rate) * dt)
-    scale = np.array([TYPICAL_SCALE.get(un, 1.0) for un in model.states.units])
-    out = [None] * n
-    for blk in _blocks(A.sparsity(), n):
-        k = len(blk)
-        D = scale[blk]
-        # balanced: (A_bb)_ij D_j / D_i, b_i / D_i
-        Ab = A[blk, blk] * ca.DM(D[None, :] / D[:, None])
-        bb = b[blk] / ca.DM(D)
-        M = ca.vertcat(ca.horzcat(Ab * dt, bb * dt), ca.DM.zeros(1, k + 1))
-        E = expm_taylor(M, CA, squarings=s)
-        xb = x[blk] / ca.DM(D)
-        yb = (ca.mtimes(E[:k, :k], xb) + E[:k, k]) * ca.DM(D)
-        for j, i in enumerate(blk):
-            out[i] = yb[j]
-    fun = ca.Function("zoh", [x, u], [ca.vertcat(*out)], ["x", "u"], ["x_next"])
+    x_next = _balanced_zoh(model, x, u, dt, squarings_for(float(model.max_rate) * dt))
+    fun = ca.Function("zoh", [x, u], [x_next], ["x", "u"], ["x_next"])
     cache[dt] = fun
     return fun
 
@@ -186,20 +193,8 @@ def _zoh_dt_function(model, squarings: int) -> ca.Function:
     x = ca.SX.sym("x", n)
     u = ca.SX.sym("u", len(CONTACT))
     dt = ca.SX.sym("dt")
-    A, b = linear_parts(model, u)
-    scale = np.array([TYPICAL_SCALE.get(un, 1.0) for un in model.states.units])
-    out = [None] * n
-    for blk in _blocks(A.sparsity(), n):
-        k = len(blk)
-        D = scale[blk]
-        Ab = A[blk, blk] * ca.DM(D[None, :] / D[:, None])
-        bb = b[blk] / ca.DM(D)
-        M = ca.vertcat(ca.horzcat(Ab * dt, bb * dt), ca.DM.zeros(1, k + 1))
-        E = expm_taylor(M, CA, squarings=squarings)
-        yb = (ca.mtimes(E[:k, :k], x[blk] / ca.DM(D)) + E[:k, k]) * ca.DM(D)
-        for j, i in enumerate(blk):
-            out[i] = yb[j]
-    fun = ca.Function("zoh_dt", [x, u, dt], [ca.vertcat(*out)], ["x", "u", "dt"], ["x_next"])
+    x_next = _balanced_zoh(model, x, u, dt, squarings)
+    fun = ca.Function("zoh_dt", [x, u, dt], [x_next], ["x", "u", "dt"], ["x_next"])
     cache[squarings] = fun
     return fun
 
